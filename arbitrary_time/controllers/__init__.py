@@ -1,0 +1,37 @@
+"""Tracking controllers and the admittance model, registered by name."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from ..exceptions import ConfigError
+from ..model import RobotModel
+from .admittance import AdmittanceModel, AdmittanceParams
+from .arbitrary_time_smc import ArbitraryTimeSMC, ArbitraryTimeSMCParams
+from .base import Controller
+from .baselines import (
+    ComputedTorquePD,
+    ComputedTorquePDParams,
+    PredefinedTimeSMC,
+    PredefinedTimeSMCParams,
+)
+
+CONTROLLERS: dict[str, type[Controller]] = {
+    c.name: c for c in (ArbitraryTimeSMC, PredefinedTimeSMC, ComputedTorquePD)
+}
+
+
+def make_controller(name: str, model: RobotModel, control_period: float,
+                    params: Mapping[str, Any] | None = None) -> Controller:
+    """Build a registered controller; unknown names list the registered ones."""
+    try:
+        cls = CONTROLLERS[name]
+    except KeyError:
+        raise ConfigError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}",
+                          "controller") from None
+    return cls(model, control_period, params)
+
+
+__all__ = ["CONTROLLERS", "AdmittanceModel", "AdmittanceParams", "ArbitraryTimeSMC",
+           "ArbitraryTimeSMCParams", "ComputedTorquePD", "ComputedTorquePDParams", "Controller",
+           "PredefinedTimeSMC", "PredefinedTimeSMCParams", "make_controller"]

@@ -1,0 +1,92 @@
+r"""Admittance model (Eq. 2): reshapes the desired trajectory from the force estimate.
+
+.. math:: M_d(\ddot q_r - \ddot q_d) + C_d(\dot q_r - \dot q_d) + K_d(q_r - q_d) = -\hat\tau_{ext}
+
+integrated in :math:`z = q_r \ominus q_d` by explicit Euler at the control period;
+:math:`\ddot q_r = \ddot q_d + \ddot z` is algebraic in the current estimate.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ..model import RobotModel
+from ..parameters import Params, param
+from ..signals import Signals
+
+
+@njit(cache=True)
+def _admittance_step(q_d, dq_d, ddq_d, tau_hat, z, dz, q_r, dq_r, ddq_r, md, cd, kd, h,
+                     vector_space) -> None:
+    for i in range(dz.shape[0]):
+        ddz = (-tau_hat[i] - cd[i] * dz[i] - kd[i] * z[i]) / md[i]
+        if vector_space:
+            q_r[i] = q_d[i] + z[i]
+        dq_r[i] = dq_d[i] + dz[i]
+        ddq_r[i] = ddq_d[i] + ddz
+        z[i] += h * dz[i]
+        dz[i] += h * ddz
+
+
+class AdmittanceParams(Params):
+    """Desired inertia, damping and stiffness (diagonal; a scalar applies to every joint)."""
+
+    owner = "admittance"
+    Md: tuple = param((1.0,), "positive", "kg m^2", "desired inertia (diagonal)")
+    Cd: tuple = param((20.0,), "nonneg", "N m s/rad", "desired damping (diagonal)")
+    Kd: tuple = param((100.0,), "nonneg", "N m/rad", "desired stiffness (diagonal)")
+
+
+class AdmittanceModel:
+    """Eq. (2) driven by the estimate; with ``enabled=False`` it passes q_d through.
+
+    Attributes:
+        signals: z, ż and the outputs q_r (nq), dq_r, ddq_r (nv).
+    """
+
+    name: ClassVar[str] = "admittance"
+
+    def __init__(self, model: RobotModel, control_period: float,
+                 params: Params | Mapping[str, Any] | None = None, enabled: bool = True) -> None:
+        self.model = model
+        self.h = float(control_period)
+        self.enabled = enabled
+        self.params = params if isinstance(params, Params) else \
+            AdmittanceParams.from_mapping(params)
+        n = model.nv
+        self._diag = tuple(self._diagonal(getattr(self.params, k), k, n)
+                           for k in ("Md", "Cd", "Kd"))
+        if not enabled:
+            self._diag = (np.ones(n), np.zeros(n), np.zeros(n))
+        self.signals = Signals([("q_r", model.nq, True), ("dq_r", n, True),
+                                ("ddq_r", n, False), ("z", n, False), ("dz", n, False)])
+        self.q_r, self.dq_r, self.ddq_r, self._z, self._dz = (
+            self.signals[k] for k in ("q_r", "dq_r", "ddq_r", "z", "dz"))
+
+    @staticmethod
+    def _diagonal(values: tuple, name: str, n: int) -> np.ndarray:
+        from ..exceptions import ParameterError
+        if len(values) == 1:
+            return np.full(n, values[0])
+        if len(values) != n:
+            raise ParameterError(name, list(values), f"1 or {n} values", "admittance")
+        return np.array(values, dtype=float)
+
+    def reset(self) -> None:
+        """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (SPEC A11)."""
+        self.signals.data[:] = 0.0
+
+    def update(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
+               tau_ext_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference for this period: (q_r (nq,), dq_r (nv,), ddq_r (nv,)); advances z."""
+        vs = self.model.is_vector_space
+        if not vs:
+            self.q_r[:] = pin.integrate(self.model.model, q_d, self._z)
+        hat = tau_ext_hat if self.enabled else np.zeros_like(tau_ext_hat)
+        _admittance_step(q_d, dq_d, ddq_d, hat, self._z, self._dz, self.q_r, self.dq_r,
+                         self.ddq_r, *self._diag, self.h, vs)
+        return self.q_r, self.dq_r, self.ddq_r

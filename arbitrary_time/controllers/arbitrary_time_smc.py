@@ -1,0 +1,69 @@
+r"""The paper's arbitrary-time sliding-mode tracking controller (Eq. 15, SPEC §9).
+
+.. math::
+    s_{ec} = e_2 + \Phi_{e1}(e_1), \quad
+    \tau = C\dot q + G - \hat\tau_{ext} + M\Big(\ddot q_r - \frac{d\Phi_{e1}}{dt}
+           - \Phi_{e2}(s_{ec})\Big)
+
+with :math:`e_1 = q - q_r`, :math:`e_2 = \dot q - \dot q_r`, the per-joint
+singularity-avoiding :math:`\Phi_{e1}` and :math:`d\Phi_{e1}/dt = \Phi_{e1}'(e_1)\,e_2`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..functions import phi_e1_into, phi_into, singularity_coefficients
+from ..parameters import Params, param
+from .base import Controller
+
+
+@njit(cache=True)
+def _at_acceleration(e1, e2, ddq_r, s_ec, pe1, slope, tmp, acc, T1, rho1, band, k1, k2, T2,
+                     rho2) -> None:
+    phi_e1_into(e1, T1, rho1, band, k1, k2, pe1, slope)
+    for i in range(e1.shape[0]):
+        s_ec[i] = e2[i] + pe1[i]
+    phi_into(s_ec, T2, rho2, tmp)
+    for i in range(e1.shape[0]):
+        acc[i] = ddq_r[i] - slope[i] * e2[i] - tmp[i]
+
+
+class ArbitraryTimeSMCParams(Params):
+    """Parameters of Eq. (15); defaults are the paper's (SPEC §11)."""
+
+    owner = "controller.arbitrary_time"
+    T_ec1: float = param(1.5, "positive", "s", "setting time of e1 on the surface (Phi_e1)")
+    T_ec2: float = param(1.5, "positive", "s", "setting time of s_ec (Phi_e2)")
+    rho_ec1: float = param(1 / 3, "open01", "", "exponent of Phi_e1")
+    rho_ec2: float = param(1 / 3, "open01", "", "exponent of Phi_e2")
+    band: float = param(1e-3, "positive", "rad", "singularity band phi_i of Phi_e1")
+    variant: str = param("paper", doc="polynomial-branch coefficients", choices=("paper", "c1"))
+
+
+class ArbitraryTimeSMC(Controller):
+    """Yang-Hua-Li arbitrary-time sliding-mode controller with singularity avoidance."""
+
+    name = "arbitrary_time"
+    description = "the paper's arbitrary-time sliding-mode controller (Eq. 15)"
+    Params = ArbitraryTimeSMCParams
+
+    def __init__(self, model, control_period, params=None) -> None:
+        super().__init__(model, control_period, params)
+        prm: ArbitraryTimeSMCParams = self.params  # type: ignore[assignment]
+        k1, k2 = singularity_coefficients(prm.T_ec1, prm.rho_ec1, prm.band, prm.variant)
+        n = self.nv
+        s = self.signals
+        self._views = (s["s_ec"], s["phi_e1"], s["slope"], s["tmp"])
+        self._consts = (prm.T_ec1, prm.rho_ec1, np.full(n, prm.band), np.full(n, k1),
+                        np.full(n, k2), prm.T_ec2, prm.rho_ec2)
+
+    def signal_spec(self):
+        n = self.nv
+        return [("s_ec", n, True), ("phi_e1", n, False), ("slope", n, False), ("tmp", n, False)]
+
+    def _acceleration(self, ddq_r) -> None:
+        s_ec, pe1, slope, tmp = self._views
+        _at_acceleration(self._e1, self._e2, ddq_r, s_ec, pe1, slope, tmp, self._acc,
+                         *self._consts)

@@ -1,0 +1,99 @@
+"""Controller interface: a discrete-time tracking law run once per control period."""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ..exceptions import ParameterError
+from ..model import DynamicsTerms, RobotModel
+from ..parameters import Params
+from ..signals import Signals
+
+
+@njit(cache=True)
+def vector_errors(q, dq, q_r, dq_r, e1, e2) -> None:
+    """e1 = q - q_r, e2 = q̇ - q̇_r for arms whose configuration is a vector space."""
+    for i in range(dq.shape[0]):
+        e1[i] = q[i] - q_r[i]
+        e2[i] = dq[i] - dq_r[i]
+
+
+@njit(cache=True)
+def inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau) -> None:
+    r"""Eq. (15)'s structure: :math:`\tau = C\dot q + G - \hat\tau_{ext} + M a` [N m]."""
+    n = dq.shape[0]
+    for i in range(n):
+        s = G[i] - tau_ext_hat[i]
+        for j in range(n):
+            s += C[i, j] * dq[j] + M[i, j] * acc[j]
+        tau[i] = s
+
+
+class Controller(abc.ABC):
+    r"""Tracks the (reshaped) reference :math:`q_r, \dot q_r, \ddot q_r`.
+
+    Attributes:
+        signals: the block's state and diagnostics in one buffer; ``tau`` is the output.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    Params: ClassVar[type[Params]] = Params
+
+    def __init__(self, model: RobotModel, control_period: float,
+                 params: Params | Mapping[str, Any] | None = None) -> None:
+        if not (isinstance(control_period, (int, float)) and control_period > 0
+                and np.isfinite(control_period)):
+            raise ParameterError("control_period", control_period, "a finite number > 0 [s]",
+                                 self.name)
+        self.model = model
+        self.nv = model.nv
+        self.h = float(control_period)
+        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        n = self.nv
+        self.signals = Signals([("tau", n, False), ("e1", n, True), ("e2", n, False),
+                                ("acc", n, False), *self.signal_spec()])
+        self.tau = self.signals["tau"]
+        self._e1, self._e2, self._acc = (self.signals[k] for k in ("e1", "e2", "acc"))
+
+    def signal_spec(self) -> list[tuple[str, int, bool]]:
+        """Extra (name, size, recorded) signals of this law."""
+        return []
+
+    def reset(self) -> None:
+        """Clear the law's state."""
+        self.signals.data[:] = 0.0
+
+    def update(self, q: np.ndarray, dq: np.ndarray, q_r: np.ndarray, dq_r: np.ndarray,
+               ddq_r: np.ndarray, tau_ext_hat: np.ndarray,
+               terms: DynamicsTerms | None = None) -> np.ndarray:
+        """Torque for this control period, shape (nv,) [N m] (the block's own buffer).
+
+        Args:
+            q, dq: measured configuration (nq,) and velocity (nv,).
+            q_r, dq_r, ddq_r: reference configuration (nq,), velocity and acceleration (nv,).
+            tau_ext_hat: estimated external torque (nv,) [N m], compensated by the law.
+            terms: M, C, G at (q, dq); computed when omitted.
+        """
+        if terms is None:
+            terms = self.model.terms(q, dq)
+        if self.model.is_vector_space:
+            vector_errors(q, dq, q_r, dq_r, self._e1, self._e2)
+        else:
+            self._e1[:] = pin.difference(self.model.model, q_r, q)
+            self._e2[:] = dq - dq_r
+        self._acceleration(ddq_r)
+        inverse_dynamics_law(terms.M, terms.C, terms.G, dq, self._acc, tau_ext_hat, self.tau)
+        return self.tau
+
+    @abc.abstractmethod
+    def _acceleration(self, ddq_r: np.ndarray) -> None:
+        """Write the commanded acceleration into ``self._acc`` from e1, e2 and ddq_r."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r}, h={self.h})"

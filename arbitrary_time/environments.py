@@ -1,0 +1,224 @@
+r"""Environments: the true external torque :math:`\tau_{ext}(t, q, \dot q)` that only the plant sees.
+
+Each environment writes its joint torque [N m] and keeps the last contact force in ``signals``
+so the simulator logs it next to the estimate.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from .exceptions import ConfigError, ParameterError
+from .model import RobotModel
+from .parameters import Params, param
+from .signals import Signals
+
+
+def _per_joint(values: tuple, name: str, n: int, owner: str) -> np.ndarray:
+    if len(values) == 1:
+        return np.full(n, values[0])
+    if len(values) != n:
+        raise ParameterError(name, list(values), f"1 or {n} values", owner)
+    return np.array(values, dtype=float)
+
+
+class Environment(abc.ABC):
+    """Base class; subclasses implement :meth:`torque`."""
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    Params: ClassVar[type[Params]] = Params
+
+    def __init__(self, model: RobotModel, params: Params | Mapping[str, Any] | None = None) -> None:
+        self.model = model
+        self.nv = model.nv
+        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        self.signals = Signals(self.signal_spec())
+
+    def signal_spec(self) -> list[tuple[str, int, bool]]:
+        """(name, size, recorded) diagnostics of this environment."""
+        return []
+
+    @abc.abstractmethod
+    def torque(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> None:
+        """Write the external joint torque at (t, q, q̇) into ``out`` [N m]."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
+
+
+class NoContactParams(Params):
+    """Free motion has no parameters."""
+
+    owner = "environment.none"
+
+
+class NoContact(Environment):
+    """Free motion: τ_ext = 0."""
+
+    name = "none"
+    description = "free motion (tau_ext = 0)"
+    Params = NoContactParams
+
+    def torque(self, t, q, dq, out) -> None:
+        out[:] = 0.0
+
+
+@njit(cache=True)
+def _joint_spring(q, qe, ke, out) -> None:
+    for i in range(out.shape[0]):
+        d = q[i] - qe[i]
+        out[i] = ke[i] * d if d >= 0.0 else 0.0
+
+
+class JointSpringParams(Params):
+    """The paper's environment (SPEC §5); qe = () means the robot's home posture."""
+
+    owner = "environment.joint_spring"
+    ke: tuple = param((10.0,), "nonneg", "N m/rad", "stiffness per joint (1 or nv values)")
+    qe: tuple = param((), "any", "rad", "contact position per joint; () = home posture")
+
+
+class JointSpring(Environment):
+    r""":math:`\tau_{ext,i} = k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0 (sign as printed)."""
+
+    name = "joint_spring"
+    description = "the paper's one-sided joint spring ke (q - qe) for q >= qe"
+    Params = JointSpringParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        self.ke = _per_joint(self.params.ke, "ke", self.nv, self.Params.owner)
+        qe = self.params.qe
+        if not qe:
+            self.qe = model.home()
+        elif len(qe) == model.nq:
+            self.qe = np.array(qe, dtype=float)
+        else:
+            raise ParameterError("qe", list(qe), f"() or {model.nq} values", self.Params.owner)
+        self._vs = model.is_vector_space
+
+    def torque(self, t, q, dq, out) -> None:
+        if self._vs:
+            _joint_spring(q, self.qe, self.ke, out)
+        else:
+            d = pin.difference(self.model.model, self.qe, q)
+            np.multiply(self.ke, np.maximum(d, 0.0), out=out)
+
+
+class ContactParams(Params):
+    """A penalty contact at an end-effector frame."""
+
+    owner = "environment.contact"
+    kind: str = param("plane", doc="a plane the frame cannot enter, or a spring to an anchor",
+                      choices=("plane", "spring"))
+    frame: str = param("", doc="contact frame; '' = the robot's end effector")
+    stiffness: float = param(1000.0, "nonneg", "N/m", "penalty stiffness")
+    damping: float = param(10.0, "nonneg", "N s/m", "penalty damping")
+    point: tuple = param((), "any", "m", "plane point / spring anchor; () = frame at home")
+    normal: tuple = param((0.0, 0.0, 1.0), "any", "", "plane normal (pointing out of the wall)")
+    offset: float = param(0.0, "any", "m", "shift of the default point along -normal")
+
+
+class EndEffectorContact(Environment):
+    r"""Penalty contact at a frame; joint torque :math:`J^T f` (linear Jacobian, world axes).
+
+    plane: :math:`f = \max(0, k\,d - c\,\dot d)\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`;
+    spring: :math:`f = -k(x - x_0) - c\,\dot x`.
+    """
+
+    name = "contact"
+    description = "end-effector contact: a plane or a spring at a frame (J^T f)"
+    Params = ContactParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        prm = self.params
+        self.frame = prm.frame or model.default_ee_frame()
+        self.frame_id = model.frame_id(self.frame)
+        self._data = model.model.createData()
+        n = np.array(prm.normal, dtype=float)
+        if n.shape != (3,) or np.linalg.norm(n) < 1e-12:
+            raise ParameterError("normal", list(prm.normal), "3 values, not all zero",
+                                 self.Params.owner)
+        self.normal = n / np.linalg.norm(n)
+        if prm.point:
+            if len(prm.point) != 3:
+                raise ParameterError("point", list(prm.point), "() or 3 values",
+                                     self.Params.owner)
+            self.point = np.array(prm.point, dtype=float)
+        else:
+            pin.framesForwardKinematics(model.model, self._data, model.home())
+            self.point = self._data.oMf[self.frame_id].translation.copy() \
+                - prm.offset * self.normal
+
+    def signal_spec(self):
+        return [("f_ext", 3, True), ("contact_point", 3, True)]
+
+    def torque(self, t, q, dq, out) -> None:
+        m, d, prm = self.model.model, self._data, self.params
+        J = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        x = d.oMf[self.frame_id].translation
+        v = J @ dq
+        if prm.kind == "plane":
+            depth = float((self.point - x) @ self.normal)
+            mag = prm.stiffness * depth - prm.damping * float(v @ self.normal) \
+                if depth > 0.0 else 0.0
+            f = max(mag, 0.0) * self.normal
+        else:
+            f = -prm.stiffness * (x - self.point) - prm.damping * v
+        self.signals["f_ext"][:] = f
+        self.signals["contact_point"][:] = x
+        np.dot(J.T, f, out=out)
+
+
+class TorqueParams(Params):
+    """A prescribed joint torque for tests."""
+
+    owner = "environment.torque"
+    profile: str = param("constant", doc="time profile", choices=("constant", "step", "impulse"))
+    torque: tuple = param((1.0,), "any", "N m", "torque per joint (1 or nv values)")
+    t0: float = param(0.0, "nonneg", "s", "start time (step, impulse)")
+    width: float = param(0.01, "positive", "s", "duration of the impulse")
+
+
+class PrescribedTorque(Environment):
+    """Constant, step or rectangular-impulse external torque (ground truth for tests)."""
+
+    name = "torque"
+    description = "prescribed constant / step / impulse joint torque (tests)"
+    Params = TorqueParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        self.value = _per_joint(self.params.torque, "torque", self.nv, self.Params.owner)
+
+    def torque(self, t, q, dq, out) -> None:
+        p = self.params
+        on = p.profile == "constant" or (t >= p.t0 and (p.profile == "step"
+                                                        or t < p.t0 + p.width))
+        if on:
+            out[:] = self.value
+        else:
+            out[:] = 0.0
+
+
+ENVIRONMENTS: dict[str, type[Environment]] = {
+    c.name: c for c in (NoContact, JointSpring, EndEffectorContact, PrescribedTorque)
+}
+
+
+def make_environment(name: str, model: RobotModel,
+                     params: Mapping[str, Any] | None = None) -> Environment:
+    """Build a registered environment; unknown names list the registered ones."""
+    try:
+        cls = ENVIRONMENTS[name]
+    except KeyError:
+        raise ConfigError(f"unknown environment {name!r}; choose from "
+                          f"{', '.join(ENVIRONMENTS)}", "environment") from None
+    return cls(model, params)

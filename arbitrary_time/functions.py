@@ -1,0 +1,170 @@
+r"""Arbitrary-time and predefined-time stabilizing functions (SPEC §1-§2, §9-§10).
+
+All functions are compiled with numba, take and return float64 numpy arrays and never emit a
+NaN or a floating-point warning: the origin is guarded and ``exp`` is clipped at ``EXP_CLIP``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+EXP_CLIP = 700.0  # exp(700) ~ 1e304: beyond it a run has diverged anyway
+TINY = 1e-300
+
+
+@njit(cache=True)
+def phi_gain(norm: float, T: float, rho: float) -> float:
+    r"""Scalar factor :math:`g` of :math:`\Phi(x) = g\,x`: :math:`e^{n^\rho}/(T\rho n^\rho)`, n = ‖x‖.
+
+    Returns 0 at the origin (where :math:`\Phi(0) = 0`), with unit [1/s].
+    """
+    if norm < TINY:
+        return 0.0
+    nr = norm ** rho
+    return math.exp(min(nr, EXP_CLIP)) / (T * rho * nr)
+
+
+@njit(cache=True)
+def phi_into(x: np.ndarray, T: float, rho: float, out: np.ndarray) -> None:
+    r"""Vector arbitrary-time function, written into ``out``.
+
+    .. math:: \Phi(x; T, \rho) = \frac{1}{T\rho}\, e^{\|x\|^\rho}\, \frac{x}{\|x\|^\rho},
+              \qquad \Phi(0) = 0
+
+    Used for :math:`\Phi_1, \Phi_2` (Eqs. 7-8) and :math:`\Phi_{e2}` (Eq. 15).
+    """
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    g = phi_gain(math.sqrt(s), T, rho)
+    for i in range(x.shape[0]):
+        out[i] = g * x[i]
+
+
+def phi(x: np.ndarray, T: float, rho: float) -> np.ndarray:
+    r"""Vector arbitrary-time function :math:`\Phi(x; T, \rho)` of SPEC §1 (a new array)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.empty_like(x)
+    phi_into(x, T, rho, out)
+    return out
+
+
+@njit(cache=True)
+def f_scalar(e: float, T: float, rho: float) -> float:
+    r"""Scalar arbitrary-time function :math:`f(e) = e^{|e|^\rho} |e|^{1-\rho} \mathrm{sign}(e)/(T\rho)`."""
+    a = abs(e)
+    if a < TINY:
+        return 0.0
+    return math.exp(min(a ** rho, EXP_CLIP)) * a ** (1.0 - rho) * (1.0 if e > 0 else -1.0) \
+        / (T * rho)
+
+
+@njit(cache=True)
+def f_scalar_prime(e: float, T: float, rho: float) -> float:
+    r""":math:`f'(e) = e^{|e|^\rho}(\rho + (1-\rho)|e|^{-\rho})/(T\rho)`; singular at 0 (returns inf)."""
+    a = abs(e)
+    if a < TINY:
+        return math.inf
+    ar = a ** rho
+    return math.exp(min(ar, EXP_CLIP)) * (rho + (1.0 - rho) / ar) / (T * rho)
+
+
+def singularity_coefficients(T: float, rho: float, band: float,
+                             variant: str = "paper") -> tuple[float, float]:
+    r"""Coefficients :math:`k_1, k_2` of the polynomial branch of :math:`\Phi_{e1}` (SPEC §9).
+
+    ``"paper"``: :math:`\zeta = f(\varphi)`, :math:`k_1 = \zeta(2-\rho)/\varphi`,
+    :math:`k_2 = \zeta(\rho-1)/\varphi^2` (continuous at :math:`|e| = \varphi`).
+    ``"c1"``: :math:`k_1 = 2f(\varphi)/\varphi - f'(\varphi)`,
+    :math:`k_2 = (f'(\varphi) - f(\varphi)/\varphi)/\varphi` (continuous slope too).
+    """
+    zeta = f_scalar(band, T, rho)
+    if variant == "paper":
+        return zeta * (2.0 - rho) / band, zeta * (rho - 1.0) / band ** 2
+    if variant == "c1":
+        fp = f_scalar_prime(band, T, rho)
+        return 2.0 * zeta / band - fp, (fp - zeta / band) / band
+    raise ValueError(f"unknown variant {variant!r}; expected 'paper' or 'c1'")
+
+
+@njit(cache=True)
+def phi_e1_into(e: np.ndarray, T: float, rho: float, band: np.ndarray, k1: np.ndarray,
+                k2: np.ndarray, out: np.ndarray, slope: np.ndarray) -> None:
+    r"""Per-joint singularity-avoiding surface term :math:`\Phi_{e1}` and its slope (SPEC §9).
+
+    .. math:: \Phi_{e1,i} = f(e_i) \text{ if } |e_i| > \varphi_i, \quad
+              k_{1i} e_i + k_{2i}\,\mathrm{sign}(e_i)\, e_i^2 \text{ otherwise}
+
+    ``slope`` receives :math:`d\Phi_{e1,i}/de_i` (:math:`f'` or :math:`k_1 + 2k_2|e_i|`).
+    """
+    for i in range(e.shape[0]):
+        x = e[i]
+        a = abs(x)
+        if a > band[i]:
+            out[i] = f_scalar(x, T, rho)
+            slope[i] = f_scalar_prime(x, T, rho)
+        else:
+            out[i] = k1[i] * x + k2[i] * a * x
+            slope[i] = k1[i] + 2.0 * k2[i] * a
+
+
+def phi_e1(e: np.ndarray, T: float, rho: float, band: float | np.ndarray,
+           variant: str = "paper") -> tuple[np.ndarray, np.ndarray]:
+    r""":math:`\Phi_{e1}(e)` and :math:`d\Phi_{e1}/de` elementwise (new arrays)."""
+    e = np.ascontiguousarray(e, dtype=np.float64)
+    bands = np.broadcast_to(np.asarray(band, dtype=np.float64), e.shape).copy()
+    k = [singularity_coefficients(T, rho, float(b), variant) for b in bands]
+    k1 = np.array([c[0] for c in k])
+    k2 = np.array([c[1] for c in k])
+    out, slope = np.empty_like(e), np.empty_like(e)
+    phi_e1_into(e, T, rho, bands, k1, k2, out, slope)
+    return out, slope
+
+
+@njit(cache=True)
+def predefined_phi_into(x: np.ndarray, T: float, eta: float, out: np.ndarray) -> None:
+    r"""Predefined-time function of [13] (SPEC §10), elementwise.
+
+    .. math:: \Phi(x) = \frac{\pi}{\eta T}\left(\mathrm{sig}(x)^{1-\eta/2}
+              + \mathrm{sig}(x)^{1+\eta/2}\right)
+
+    :math:`\dot s = -\Phi(s)` settles within T whatever s(0).
+    """
+    c = math.pi / (eta * T)
+    for i in range(x.shape[0]):
+        a = abs(x[i])
+        if a < TINY:
+            out[i] = 0.0
+        else:
+            out[i] = c * (a ** (1.0 - 0.5 * eta) + min(a, 1e200) ** (1.0 + 0.5 * eta)) \
+                * (1.0 if x[i] > 0 else -1.0)
+
+
+def predefined_phi(x: np.ndarray, T: float, eta: float) -> np.ndarray:
+    """Predefined-time function of [13] (a new array)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.empty_like(x)
+    predefined_phi_into(x, T, eta, out)
+    return out
+
+
+def settling_time_bound(v0: float, T: float, rho: float) -> float:
+    r"""Lemma 1's bound :math:`T(x_0) \le T(1 - e^{-V_0^\rho})` [s] for :math:`\dot x = -\Phi(x)`."""
+    return float(T * -math.expm1(-(float(v0) ** rho)))
+
+
+def exact_phi_flow(x: np.ndarray, h: float, T: float, rho: float) -> np.ndarray:
+    r"""Exact solution of :math:`\dot x = -\Phi(x; T, \rho)` after h seconds (SPEC §2).
+
+    .. math:: V_{k+1} = [-\ln \min(1, e^{-V_k^\rho} + h/T)]^{1/\rho},\quad x_{k+1} = x_k V_{k+1}/V_k
+    """
+    x = np.asarray(x, dtype=np.float64)
+    v = float(np.linalg.norm(x))
+    if v < TINY:
+        return np.zeros_like(x)
+    z = min(1.0, math.exp(-(v ** rho)) + h / T)
+    v_next = (-math.log(z)) ** (1.0 / rho) if z < 1.0 else 0.0
+    return x * (v_next / v)

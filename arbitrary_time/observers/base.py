@@ -1,0 +1,90 @@
+"""Observer interface: a discrete-time block that estimates the external joint torque."""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..model import DynamicsTerms, RobotModel
+from ..parameters import Params
+from ..signals import Signals
+
+
+class Observer(abc.ABC):
+    r"""Estimates :math:`\hat\tau_{ext}` once per control period h from measured q, q̇ and the torque
+    applied over the previous period.
+
+    Usable outside the simulator, on a real robot::
+
+        obs = make_observer("arbitrary_time", robot, control_period=1e-3)
+        obs.reset(q, dq)
+        while True:
+            q, dq = read_sensors()
+            tau_ext_hat = obs.update(q, dq, tau_applied_last_period)
+
+    Attributes:
+        signals: the block's whole state and diagnostics in one buffer (see Signals).
+        tau_ext_hat: the current estimate, shape (nv,) [N m] (a view into ``signals``).
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    Params: ClassVar[type[Params]] = Params
+    reads_true_torque: ClassVar[bool] = False
+
+    def __init__(self, model: RobotModel, control_period: float,
+                 params: Params | Mapping[str, Any] | None = None) -> None:
+        if not (isinstance(control_period, (int, float)) and control_period > 0
+                and np.isfinite(control_period)):
+            raise ParameterError("control_period", control_period, "a finite number > 0 [s]",
+                                 self.name)
+        self.model = model
+        self.nv = model.nv
+        self.h = float(control_period)
+        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        self.signals = Signals([("tau_ext_hat", self.nv, True), *self.signal_spec()])
+        self.tau_ext_hat = self.signals["tau_ext_hat"]
+
+    def signal_spec(self) -> list[tuple[str, int, bool]]:
+        """Extra (name, size, recorded) signals of this observer."""
+        return []
+
+    def reset(self, q: np.ndarray, dq: np.ndarray, terms: DynamicsTerms | None = None) -> None:
+        """Start from the measured state (q, q̇) with a zero estimate."""
+        self.signals.data[:] = 0.0
+        self._reset(q, dq, terms if terms is not None else self.model.terms(q, dq))
+
+    @abc.abstractmethod
+    def _reset(self, q: np.ndarray, dq: np.ndarray, terms: DynamicsTerms) -> None:
+        """Initialize the block's state (signals are zero on entry)."""
+
+    def update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
+               terms: DynamicsTerms | None = None,
+               tau_ext_true: np.ndarray | None = None) -> np.ndarray:
+        """Advance one control period and return the estimate.
+
+        Args:
+            q: measured configuration, shape (nq,).
+            dq: measured joint velocity, shape (nv,) [rad/s].
+            tau_prev: torque applied over the period that just ended, shape (nv,) [N m].
+            terms: M, C, G at (q, dq); computed from the model when omitted.
+            tau_ext_true: the true external torque; read only by the ``oracle`` ablation.
+
+        Returns:
+            :math:`\\hat\\tau_{ext}`, shape (nv,) [N m] (the block's own buffer: copy to keep).
+        """
+        if terms is None:
+            terms = self.model.terms(q, dq)
+        self._update(q, dq, tau_prev, terms, tau_ext_true)
+        return self.tau_ext_hat
+
+    @abc.abstractmethod
+    def _update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
+                terms: DynamicsTerms, tau_ext_true: np.ndarray | None) -> None:
+        """Advance the state and write ``tau_ext_hat``."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r}, h={self.h})"

@@ -1,0 +1,140 @@
+r"""Sources of the momentum rate :math:`\dot p` for the force observer (SPEC §7.3).
+
+Each source returns the raw torque residual
+
+.. math:: \tau_{raw,k} = \dot p - w_{k-1} - \tau_{k-1}, \qquad w = C^T(q,\dot q)\dot q - G(q),
+
+which equals :math:`\tau_{ext}` when :math:`\dot p` is exact (Eq. 5). The residual is paired with
+the torque and state of the same control period ("synchronized").
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def momentum_terms(M: np.ndarray, C: np.ndarray, G: np.ndarray, dq: np.ndarray,
+                   p: np.ndarray, w: np.ndarray) -> None:
+    r""":math:`p = M\dot q` [kg m²/s] and :math:`w = C^T\dot q - G` [N m], written in place."""
+    n = dq.shape[0]
+    for i in range(n):
+        s = 0.0
+        c = 0.0
+        for j in range(n):
+            s += M[i, j] * dq[j]
+            c += C[j, i] * dq[j]
+        p[i] = s
+        w[i] = c - G[i]
+
+
+@njit(cache=True)
+def _backward_difference(p: np.ndarray, p_prev: np.ndarray, w_prev: np.ndarray,
+                         tau_prev: np.ndarray, h: float, out: np.ndarray) -> None:
+    for i in range(p.shape[0]):
+        out[i] = (p[i] - p_prev[i]) / h - w_prev[i] - tau_prev[i]
+        p_prev[i] = p[i]
+
+
+@njit(cache=True)
+def _levant_step(p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray, h: float, L: float,
+                 integral: np.ndarray, z0: np.ndarray, z1: np.ndarray, out: np.ndarray) -> None:
+    sqrt_l = math.sqrt(L)
+    for i in range(p.shape[0]):
+        integral[i] += h * (w_prev[i] + tau_prev[i])
+        e = z0[i] - (p[i] - integral[i])
+        sgn = 1.0 if e > 0 else (-1.0 if e < 0 else 0.0)
+        z0[i] += h * (-1.5 * sqrt_l * math.sqrt(abs(e)) * sgn + z1[i])
+        z1[i] += h * (-1.1 * L * sgn)
+        out[i] = z1[i]
+
+
+class MomentumRateSource(abc.ABC):
+    """Turns measured momentum into the raw residual τ_raw ≈ τ_ext.
+
+    Attributes:
+        is_oracle: True only for the ablation that reads the true torque.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    is_oracle: ClassVar[bool] = False
+
+    def __init__(self, nv: int, h: float, gain: float) -> None:
+        self.nv = nv
+        self.h = h
+        self.gain = gain
+        self.state = np.zeros(3 * nv)
+
+    @abc.abstractmethod
+    def reset(self, p: np.ndarray) -> None:
+        """Start from the momentum measured at t = 0."""
+
+    @abc.abstractmethod
+    def residual(self, p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray,
+                 tau_ext_true: np.ndarray | None, out: np.ndarray) -> None:
+        """Write τ_raw for the period that just ended into ``out``."""
+
+
+class BackwardDifference(MomentumRateSource):
+    r""":math:`\dot p_k \approx (p_k - p_{k-1})/h` (the default; realistic and cheap)."""
+
+    name = "backward_difference"
+    description = "synchronized backward difference of p = M q̇ (default)"
+
+    def reset(self, p: np.ndarray) -> None:
+        self.state[:] = 0.0
+        self.state[: self.nv] = p
+
+    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
+        _backward_difference(p, self.state[: self.nv], w_prev, tau_prev, self.h, out)
+
+
+class SlidingModeDifferentiator(MomentumRateSource):
+    r"""Levant's robust exact differentiator on :math:`\sigma = p - \int (w + \tau)\,dt`.
+
+    :math:`\dot\sigma = \tau_{ext}`, so the differentiator's second state estimates
+    :math:`\tau_{ext}` directly; its gain L [N m/s] must bound :math:`\|\dot\tau_{ext}\|`.
+    Gains 1.5 √L and 1.1 L are Levant's standard first-order ones; this is not the paper's exact
+    predefined-time differentiator [20], whose equations are not public.
+    """
+
+    name = "sliding_mode"
+    description = "Levant robust exact differentiator (not the paper's exact [20])"
+
+    def reset(self, p: np.ndarray) -> None:
+        n = self.nv
+        self.state[:] = 0.0
+        self.state[n:2 * n] = p
+
+    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
+        n = self.nv
+        s = self.state
+        _levant_step(p, w_prev, tau_prev, self.h, self.gain, s[:n], s[n:2 * n], s[2 * n:], out)
+
+
+class Oracle(MomentumRateSource):
+    """ABLATION ONLY: reads the true external torque (the paper's converged-differentiator
+    idealization). Never a default; every output that used it is labelled ``oracle``."""
+
+    name = "oracle"
+    description = "ABLATION: reads the true external torque"
+    is_oracle = True
+
+    def reset(self, p: np.ndarray) -> None:
+        self.state[:] = 0.0
+
+    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
+        if tau_ext_true is None:
+            raise ValueError("the oracle momentum-rate source needs the true external torque")
+        out[:] = tau_ext_true
+
+
+RATE_SOURCES: dict[str, type[MomentumRateSource]] = {
+    c.name: c for c in (BackwardDifference, SlidingModeDifferentiator, Oracle)
+}

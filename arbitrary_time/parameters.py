@@ -1,0 +1,98 @@
+"""Frozen, validated parameter sets: each field states its unit, its range and a one-line doc."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, ClassVar, Mapping
+
+from .exceptions import ConfigError, ParameterError
+
+_RANGES = {
+    "positive": ("> 0", lambda x: x > 0),
+    "nonneg": (">= 0", lambda x: x >= 0),
+    "open01": ("in (0, 1)", lambda x: 0 < x < 1),
+    "open0half": ("in (0, 1/2]", lambda x: 0 < x <= 0.5),
+    "any": ("finite", lambda x: True),
+}
+
+
+def param(default: Any, check: str = "any", unit: str = "", doc: str = "",
+          choices: tuple[str, ...] = ()) -> Any:
+    """A parameter field: default, range check (see ``_RANGES``), unit and description."""
+    meta = {"check": check, "unit": unit, "doc": doc, "choices": choices}
+    if isinstance(default, (list, tuple)):
+        return dataclasses.field(default=tuple(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _check_number(owner: str, name: str, value: Any, check: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, "a number", owner)
+    valid, ok = _RANGES[check]
+    if not math.isfinite(value) or not ok(value):
+        raise ParameterError(name, value, f"a finite number {valid}", owner)
+    return float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Base of every parameter set; subclasses declare fields with :func:`param`."""
+
+    owner: ClassVar[str] = "params"
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        dataclasses.dataclass(frozen=True)(cls)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            meta = f.metadata
+            if meta.get("choices"):
+                if value not in meta["choices"]:
+                    raise ParameterError(f.name, value, f"one of {list(meta['choices'])}",
+                                         self.owner)
+            elif isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ParameterError(f.name, value, "true or false", self.owner)
+            elif isinstance(f.default, tuple) or isinstance(value, (list, tuple)):
+                if not isinstance(value, (list, tuple)):
+                    value = (value,)
+                items = tuple(_check_number(self.owner, f"{f.name}[{i}]", v, meta["check"])
+                              for i, v in enumerate(value))
+                object.__setattr__(self, f.name, items)
+            elif f.default is None and value is None:
+                continue
+            elif isinstance(f.default, str):
+                if not isinstance(value, str):
+                    raise ParameterError(f.name, value, "a string", self.owner)
+            else:
+                val = _check_number(self.owner, f.name, value, meta.get("check", "any"))
+                if isinstance(f.default, int) and not isinstance(f.default, bool):
+                    if val != int(val):
+                        raise ParameterError(f.name, value, "a whole number", self.owner)
+                    val = int(val)
+                object.__setattr__(self, f.name, val)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None) -> "Params":
+        """Build from a mapping, refusing unknown keys (the message lists the valid ones)."""
+        values = dict(values or {})
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ConfigError(f"unknown parameter(s) {unknown}; valid: {', '.join(names)}",
+                              cls.owner)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (tuples as lists) for JSON/TOML."""
+        return {k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, Any, str, str]]:
+        """(name, default, unit, doc) for every field, for --help and `atc-sim list`."""
+        return [(f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("doc", ""))
+                for f in dataclasses.fields(cls)]

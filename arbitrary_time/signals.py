@@ -1,0 +1,48 @@
+"""Signals: one flat float64 buffer per block, with named views (state, outputs, diagnostics).
+
+Keeping a block's whole state in one contiguous array makes the simulator's per-step
+divergence check and its recording a single array operation per block.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+
+class Signals:
+    """Named, contiguous float64 views into one buffer.
+
+    Args:
+        spec: (name, size, recorded) triples; ``recorded`` marks diagnostics worth saving.
+    """
+
+    def __init__(self, spec: Sequence[tuple[str, int, bool]]) -> None:
+        total = sum(size for _, size, _ in spec)
+        self.data = np.zeros(total)
+        self.slices: dict[str, slice] = {}
+        self.recorded: list[str] = []
+        start = 0
+        for name, size, recorded in spec:
+            if name in self.slices:
+                raise ValueError(f"duplicate signal {name!r}")
+            self.slices[name] = slice(start, start + size)
+            if recorded:
+                self.recorded.append(name)
+            start += size
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[self.slices[name]]
+
+    def locate(self, flat_index: int) -> tuple[str, int]:
+        """(signal name, element) of an index into ``data``."""
+        for name, s in self.slices.items():
+            if s.start <= flat_index < s.stop:
+                return name, flat_index - s.start
+        raise IndexError(flat_index)
+
+    def split(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Recorded signals of a (samples, total) array of buffer snapshots."""
+        return {name: np.ascontiguousarray(rows[:, self.slices[name]])
+                for name in self.recorded}

@@ -1,0 +1,364 @@
+"""The closed loop: plant + environment + observer + admittance + controller, stepped at h.
+
+One control step k at :math:`t_k = k h`, as a digital controller runs it:
+
+1. measure :math:`q_k, \\dot q_k` (plus optional sensor noise) and compute M, C, G;
+2. the observer advances over the period that ended, using the torque applied in it;
+3. the admittance model reshapes :math:`q_d(t_k)` into :math:`q_r`; the controller returns
+   :math:`\\tau_k` (saturated if limits are set);
+4. every value is checked (non-finite or above 1e10 raises SimulationDiverged), then recorded;
+5. the plant is integrated over the period with :math:`\\tau_k` held.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+import subprocess
+import time as _time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from . import __version__
+from .config import SimulationConfig
+from .controllers import AdmittanceModel, Controller, make_controller
+from .environments import Environment, make_environment
+from .exceptions import ConfigError, ParameterError, SimulationDiverged, SimulationInterrupted
+from .integrators import Plant, substeps
+from .model import DynamicsTerms, RobotModel, load_robot
+from .observers import Observer, make_observer
+from .references import Reference, make_reference
+from .results import SimulationResult
+from .signals import Signals
+
+DIVERGENCE_LIMIT = 1e10
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class Fault:
+    """Test hook: write ``value`` into ``target[index]`` at the start of control step ``step``.
+
+    ``target`` is one of "q", "dq", "tau", "tau_ext", "observer", "controller", "admittance".
+    """
+
+    step: int
+    target: str
+    index: int = 0
+    value: float = math.nan
+
+
+@njit(cache=True)
+def _first_bad(arrays, limit):
+    for a in range(len(arrays)):
+        x = arrays[a]
+        for i in range(x.shape[0]):
+            v = x[i]
+            if not (abs(v) <= limit):
+                return a, i
+    return -1, -1
+
+
+@njit(cache=True)
+def _saturate(tau, limit) -> bool:
+    hit = False
+    for i in range(tau.shape[0]):
+        if tau[i] > limit[i]:
+            tau[i] = limit[i]
+            hit = True
+        elif tau[i] < -limit[i]:
+            tau[i] = -limit[i]
+            hit = True
+    return hit
+
+
+class Simulator:
+    """A configured closed loop; :meth:`run` returns a :class:`SimulationResult`."""
+
+    def __init__(self, model: RobotModel, *, observer: Observer, controller: Controller,
+                 admittance: AdmittanceModel, environment: Environment, reference: Reference,
+                 duration: float, control_period: float, plant_step: float | None = None,
+                 integrator: str = "rk4", record_every: int = 0,
+                 q0: np.ndarray | None = None, dq0: np.ndarray | None = None,
+                 torque_limit: np.ndarray | None = None, noise_q: float = 0.0,
+                 noise_dq: float = 0.0, seed: int = 0,
+                 metadata: dict[str, Any] | None = None) -> None:
+        self.model = model
+        self.observer, self.controller, self.admittance = observer, controller, admittance
+        self.environment, self.reference = environment, reference
+        self.h = float(control_period)
+        self.n_sub = substeps(self.h, plant_step)
+        self.plant = Plant(model, environment, integrator, self.h / self.n_sub)
+        self.n_steps = max(1, int(round(duration / self.h)))
+        self.record_every = record_every or max(1, int(round(1e-3 / self.h)))
+        self.t = np.arange(self.n_steps) * self.h
+        self.q_d, self.dq_d, self.ddq_d = reference.sample(self.t)
+        self.q0 = np.array(q0 if q0 is not None else self.q_d[0], dtype=float)
+        self.dq0 = np.array(dq0 if dq0 is not None else np.zeros(model.nv), dtype=float)
+        if self.q0.shape != (model.nq,) or self.dq0.shape != (model.nv,):
+            raise ConfigError(f"q0 needs {model.nq} values and dq0 {model.nv}; got "
+                              f"{self.q0.size} and {self.dq0.size}", "config.q0")
+        self.torque_limit = torque_limit
+        self.noise = (noise_q, noise_dq)
+        self.seed = seed
+        self.metadata = dict(metadata or {})
+        self.sim = Signals([("q", model.nq, True), ("dq", model.nv, True),
+                            ("tau_ext", model.nv, True), ("tau", model.nv, True)])
+        blocks = {"observer": observer.signals, "admittance": admittance.signals,
+                  "controller": controller.signals, "environment": environment.signals}
+        names = set(self.sim.recorded)
+        for sig in blocks.values():
+            clash = names & set(sig.recorded)
+            if clash:
+                raise ConfigError(f"two blocks record the same signal(s) {sorted(clash)}",
+                                  "simulation")
+            names |= set(sig.recorded)
+        self._blocks = blocks
+
+    # ------------------------------------------------------------------------------------
+    def run(self, progress: ProgressCallback | None = None,
+            faults: Sequence[Fault] = ()) -> SimulationResult:
+        """Run to the end; raises SimulationDiverged / SimulationInterrupted with ``.result``."""
+        model, obs, ctrl, adm = self.model, self.observer, self.controller, self.admittance
+        env, plant, h, n_sub = self.environment, self.plant, self.h, self.n_sub
+        sim = self.sim
+        q, dq, tau_ext, tau = sim["q"], sim["dq"], sim["tau_ext"], sim["tau"]
+        q[:] = self.q0
+        dq[:] = self.dq0
+        nq, nv = model.nq, model.nv
+        noisy = self.noise[0] > 0 or self.noise[1] > 0
+        rng = np.random.default_rng(self.seed)
+        q_meas, dq_meas = (np.zeros(nq), np.zeros(nv)) if noisy else (q, dq)
+        limit = self.torque_limit
+        oracle = obs.reads_true_torque
+        q_d, dq_d, ddq_d, t_all = self.q_d, self.dq_d, self.ddq_d, self.t
+        every = self.record_every
+        n_rec = (self.n_steps + every - 1) // every
+        sources = [sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data,
+                   env.signals.data]
+        records = [np.zeros((n_rec, s.size)) for s in sources]
+        check = (sim.data[: nq + 2 * nv], obs.signals.data, adm.signals.data,
+                 ctrl.signals.data, sim["tau"])
+        check_names = ("plant", "observer", "admittance", "controller", "applied torque")
+        fault_at = {f.step: f for f in faults}
+        saturated = 0
+        compute_mcg = model.compute_mcg
+        stride = max(1, self.n_steps // 200)
+        rec = 0
+        k = 0
+        wall = _time.perf_counter()
+        try:
+            self._reset(q, dq)
+            for k in range(self.n_steps):
+                t = t_all[k]
+                if k in fault_at:
+                    self._inject(fault_at[k], sim)
+                if noisy:
+                    self._measure(rng, q, dq, q_meas, dq_meas)
+                M, C, G = compute_mcg(q_meas, dq_meas)
+                terms = DynamicsTerms(q_meas, dq_meas, M, C, G)
+                env.torque(t, q, dq, tau_ext)
+                if k:
+                    tau_hat = obs.update(q_meas, dq_meas, tau, terms,
+                                         tau_ext if oracle else None)
+                else:
+                    tau_hat = obs.tau_ext_hat
+                q_r, dq_r, ddq_r = adm.update(q_d[k], dq_d[k], ddq_d[k], tau_hat)
+                tau[:] = ctrl.update(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, terms)
+                if limit is not None and _saturate(tau, limit):
+                    saturated += 1
+                which, idx = _first_bad(check, DIVERGENCE_LIMIT)
+                if which >= 0:
+                    raise self._diverged(which, idx, check, check_names, k, t)
+                if k % every == 0:
+                    for buf, src in zip(records, sources):
+                        buf[rec] = src
+                    rec += 1
+                plant.step(t, q, dq, tau, n_sub)
+                if progress is not None and k % stride == 0:
+                    progress(k, self.n_steps)
+        except SimulationDiverged as exc:
+            exc.result = self._result(records, rec, "diverged", saturated, wall)
+            raise
+        except KeyboardInterrupt:
+            result = self._result(records, rec, "interrupted", saturated, wall)
+            raise SimulationInterrupted("interrupted", f"step {k}, t = {k * h:.6g} s",
+                                        result) from None
+        if progress is not None:
+            progress(self.n_steps, self.n_steps)
+        return self._result(records, rec, "completed", saturated, wall)
+
+    # ------------------------------------------------------------------------------------
+    def _reset(self, q: np.ndarray, dq: np.ndarray) -> None:
+        self.observer.reset(q, dq, self.model.terms(q, dq))
+        self.admittance.reset()
+        self.controller.reset()
+        for name in self.environment.signals.slices:
+            self.environment.signals[name][:] = 0.0
+
+    def _measure(self, rng, q, dq, q_meas, dq_meas) -> None:
+        nq_std, ndq_std = self.noise
+        noise_q = rng.normal(0.0, nq_std, self.model.nv) if nq_std > 0 else None
+        if noise_q is None:
+            q_meas[:] = q
+        elif self.model.is_vector_space:
+            q_meas[:] = q + noise_q
+        else:
+            q_meas[:] = self.model.integrate(q, noise_q)
+        dq_meas[:] = dq + (rng.normal(0.0, ndq_std, self.model.nv) if ndq_std > 0 else 0.0)
+
+    def _inject(self, fault: Fault, sim: Signals) -> None:
+        targets = {"q": sim["q"], "dq": sim["dq"], "tau": sim["tau"],
+                   "tau_ext": sim["tau_ext"], "observer": self.observer.signals.data,
+                   "controller": self.controller.signals.data,
+                   "admittance": self.admittance.signals.data}
+        if fault.target not in targets:
+            raise ConfigError(f"unknown fault target {fault.target!r}; choose from "
+                              f"{', '.join(targets)}", "fault")
+        if fault.target == "tau_ext":
+            env = self.environment
+            original = env.torque
+
+            def faulty(t, q, dq, out, _k=fault):
+                original(t, q, dq, out)
+                out[_k.index] = _k.value
+                env.torque = original  # one step only
+            env.torque = faulty
+            return
+        targets[fault.target][fault.index] = fault.value
+
+    def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
+        value = float(check[which][idx])
+        if which == 0:
+            var, i = self.sim.locate(idx)
+        elif which == 4:
+            var, i = "tau", idx
+        else:
+            sig = self._blocks[names[which]]
+            name, i = sig.locate(idx)
+            var = f"{names[which]}.{name}"
+        return SimulationDiverged(var, i, k, float(t), value)
+
+    def _result(self, records, n, status, saturated, wall) -> SimulationResult:
+        every = self.record_every
+        idx = np.arange(n) * every
+        arrays: dict[str, np.ndarray] = {"t": self.t[idx], "q_d": self.q_d[idx],
+                                         "dq_d": self.dq_d[idx]}
+        sigs = [self.sim, self.observer.signals, self.admittance.signals,
+                self.controller.signals, self.environment.signals]
+        for sig, buf in zip(sigs, records):
+            arrays.update(sig.split(buf[:n]))
+        meta = dict(self.metadata)
+        meta.update({
+            "steps": int(self.n_steps),
+            "steps_completed": int(idx[-1] + 1) if n else 0,
+            "record_every": int(every),
+            "control_period": self.h,
+            "plant_substeps": int(self.n_sub),
+            "saturated_steps": int(saturated),
+            "wall_time_s": round(_time.perf_counter() - wall, 3),
+            "observer": {"name": self.observer.name, "params": self.observer.params.to_dict(),
+                         "oracle": bool(self.observer.reads_true_torque)},
+            "controller": {"name": self.controller.name,
+                           "params": self.controller.params.to_dict()},
+        })
+        return SimulationResult(arrays, meta, status=status)
+
+
+# ----------------------------------------------------------------------------------------
+def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -> Simulator:
+    """Construct every block of a run from its configuration."""
+    model = model or load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+    h = config.control_period
+    observer = make_observer(config.observer, model, h, config.observer_params)
+    controller = make_controller(config.controller, model, h, config.controller_params)
+    admittance = AdmittanceModel(model, h, config.admittance_params, enabled=config.admittance)
+    environment = make_environment(config.environment, model, config.environment_params)
+    reference = make_reference(config.reference, model, config.reference_params)
+    q0 = np.array(config.q0) if config.q0 else None
+    if q0 is None:
+        q_start = reference.sample(np.zeros(1))[0][0]
+        q0 = model.integrate(q_start, np.full(model.nv, config.initial_offset))
+    dq0 = np.array(config.dq0) if config.dq0 else None
+    limit = _torque_limit(config, model)
+    metadata = {"config": config.to_dict(), "robot": robot_metadata(model),
+                "versions": versions(), "git_revision": git_revision(), "seed": config.seed}
+    return Simulator(model, observer=observer, controller=controller, admittance=admittance,
+                     environment=environment, reference=reference, duration=config.duration,
+                     control_period=h, plant_step=config.plant_step,
+                     integrator=config.integrator, record_every=config.record_every, q0=q0,
+                     dq0=dq0, torque_limit=limit, noise_q=config.noise_q,
+                     noise_dq=config.noise_dq, seed=config.seed, metadata=metadata)
+
+
+def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,
+             progress: ProgressCallback | None = None, faults: Sequence[Fault] = (),
+             **overrides: Any) -> SimulationResult:
+    """Run one configuration and return its result.
+
+    Args:
+        config: the run's configuration; keyword ``overrides`` are applied on top (same names,
+            e.g. ``simulate(robot="panda", duration=2.0)``).
+        model: an already loaded robot (must match ``config.robot``), to skip reloading.
+        progress: called as ``progress(step, n_steps)`` about 200 times per run.
+        faults: fault injections for tests (see :class:`Fault`).
+
+    Raises:
+        SimulationDiverged, SimulationInterrupted: with the steps before it in ``.result``.
+    """
+    config = (config or SimulationConfig()).replace(**overrides) if overrides else \
+        (config or SimulationConfig())
+    return build_simulator(config, model).run(progress=progress, faults=faults)
+
+
+def _torque_limit(config: SimulationConfig, model: RobotModel) -> np.ndarray | None:
+    tl = config.torque_limit
+    if tl == "none":
+        return None
+    if tl == "urdf":
+        lim = model.effort_limit
+        if np.any(lim <= 0) or not np.all(np.isfinite(lim)):
+            raise ConfigError("the URDF does not give a positive effort limit for every joint",
+                              "config.torque_limit")
+        return lim
+    vals = np.array(tl, dtype=float)
+    if vals.size == 1:
+        return np.full(model.nv, vals[0])
+    if vals.size != model.nv:
+        raise ParameterError("torque_limit", list(tl), f"1 or {model.nv} values", "config")
+    return vals
+
+
+def robot_metadata(model: RobotModel) -> dict[str, Any]:
+    """Where the robot came from, and a checksum of its URDF."""
+    return {"name": model.name, "source": model.source, "urdf": str(model.urdf_path),
+            "urdf_sha256": model.checksum, "nq": model.nq, "nv": model.nv,
+            "joint_names": list(model.joint_names), "joint_types": list(model.joint_types),
+            "locked_joints": list(model.locked_joints), "gravity": model.gravity}
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages that shape a result."""
+    import numba
+    import pinocchio
+
+    return {"arbitrary_time": __version__, "pinocchio": pinocchio.__version__,
+            "numpy": np.__version__, "numba": numba.__version__,
+            "python": platform.python_version()}
+
+
+def git_revision() -> str | None:
+    """The source checkout's git revision, when the package runs from one."""
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return None
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
