@@ -27,8 +27,37 @@ def _per_joint(values: tuple, name: str, n: int, owner: str) -> np.ndarray:
     return np.array(values, dtype=float)
 
 
+ENV_NONE = 0
+ENV_JOINT_SPRING = 1
+ENV_PRESCRIBED = 2
+
+
+@njit(cache=True)
+def env_kernel_torque(kind, t, q, a, b, c, out) -> None:
+    """The compiled environments: none; joint spring (qe = a, ke = b); prescribed torque
+    (value = a, c = [profile 0/1/2 = constant/step/impulse, t0, width])."""
+    n = out.shape[0]
+    if kind == ENV_JOINT_SPRING:
+        for i in range(n):
+            d = q[i] - a[i]
+            out[i] = b[i] * d if d >= 0.0 else 0.0
+    elif kind == ENV_PRESCRIBED:
+        on = c[0] == 0.0 or (t >= c[1] and (c[0] == 1.0 or t < c[1] + c[2]))
+        for i in range(n):
+            out[i] = a[i] if on else 0.0
+    else:
+        for i in range(n):
+            out[i] = 0.0
+
+
 class Environment(abc.ABC):
-    """Base class; subclasses implement :meth:`torque`."""
+    """Base class; subclasses implement :meth:`torque`.
+
+    Environments that need no Pinocchio call also expose ``kernel = (kind, a, b, c)`` for
+    :func:`env_kernel_torque`, which the plant's compiled RK4 stages evaluate directly.
+    """
+
+    kernel: tuple | None = None
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
@@ -65,15 +94,13 @@ class NoContact(Environment):
     description = "free motion (tau_ext = 0)"
     Params = NoContactParams
 
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        z = np.zeros(self.nv)
+        self.kernel = (ENV_NONE, z, z, np.zeros(3))
+
     def torque(self, t, q, dq, out) -> None:
         out[:] = 0.0
-
-
-@njit(cache=True)
-def _joint_spring(q, qe, ke, out) -> None:
-    for i in range(out.shape[0]):
-        d = q[i] - qe[i]
-        out[i] = ke[i] * d if d >= 0.0 else 0.0
 
 
 class JointSpringParams(Params):
@@ -102,10 +129,12 @@ class JointSpring(Environment):
         else:
             raise ParameterError("qe", list(qe), f"() or {model.nq} values", self.Params.owner)
         self._vs = model.is_vector_space
+        if self._vs:
+            self.kernel = (ENV_JOINT_SPRING, self.qe, self.ke, np.zeros(3))
 
     def torque(self, t, q, dq, out) -> None:
         if self._vs:
-            _joint_spring(q, self.qe, self.ke, out)
+            env_kernel_torque(ENV_JOINT_SPRING, t, q, self.qe, self.ke, self.qe, out)
         else:
             d = pin.difference(self.model.model, self.qe, q)
             np.multiply(self.ke, np.maximum(d, 0.0), out=out)
@@ -197,15 +226,13 @@ class PrescribedTorque(Environment):
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
         self.value = _per_joint(self.params.torque, "torque", self.nv, self.Params.owner)
+        p = self.params
+        profile = ("constant", "step", "impulse").index(p.profile)
+        self.kernel = (ENV_PRESCRIBED, self.value, self.value,
+                       np.array([profile, p.t0, p.width], dtype=float))
 
     def torque(self, t, q, dq, out) -> None:
-        p = self.params
-        on = p.profile == "constant" or (t >= p.t0 and (p.profile == "step"
-                                                        or t < p.t0 + p.width))
-        if on:
-            out[:] = self.value
-        else:
-            out[:] = 0.0
+        env_kernel_torque(*self.kernel[:1], t, q, *self.kernel[1:], out)
 
 
 ENVIRONMENTS: dict[str, type[Environment]] = {

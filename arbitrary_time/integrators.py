@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from .environments import Environment
+from .environments import Environment, env_kernel_torque
 from .exceptions import ConfigError, ParameterError
 from .model import RobotModel
 
@@ -61,6 +61,30 @@ def _add(a, b, out) -> None:
         out[i] = a[i] + b[i]
 
 
+@njit(cache=True)
+def _stage_torque(q, v, W, a, c, src, dst, t, tau, kind, E) -> None:
+    """Stage state and the total torque there, in the workspace W (vector-space arms).
+
+    W rows: 0 stage q, 1-4 stage velocities v1..v4, 5 τ_ext, 6 τ + τ_ext. Writes
+    W[0] = q + c W[src], W[dst] = v + c a, then W[6] = τ + τ_ext(t, W[0]) with E = (a, b, c)
+    the environment's kernel parameters (c padded to the row length).
+    """
+    n = v.shape[0]
+    for i in range(n):
+        W[0, i] = q[i] + c * W[src, i]
+        W[dst, i] = v[i] + c * a[i]
+    env_kernel_torque(kind, t, W[0], E[0], E[1], E[2], W[5])
+    for i in range(n):
+        W[6, i] = tau[i] + W[5, i]
+
+
+@njit(cache=True)
+def _rk4_finish(q, v, W, a1, a2, a3, a4, dt) -> None:
+    for i in range(v.shape[0]):
+        q[i] += dt / 6.0 * (W[1, i] + 2.0 * W[2, i] + 2.0 * W[3, i] + W[4, i])
+        v[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+
+
 class Plant:
     """The simulated arm in its environment, stepped in place.
 
@@ -89,6 +113,14 @@ class Plant:
         self._dv = np.zeros(nv)
         self._tau_ext = np.zeros(nv)
         self._tau_total = np.zeros(nv)
+        self._W = np.zeros((7, nv))
+        self._rows = (self._W[0], self._W[1], self._W[2], self._W[3], self._W[4], self._W[6])
+        kernel = environment.kernel
+        if kernel is not None and model.is_vector_space:
+            self._kind = kernel[0]
+            self._E = np.zeros((3, max(nv, 3)))
+            for row, values in enumerate(kernel[1:]):
+                self._E[row, : len(values)] = values
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
@@ -99,9 +131,29 @@ class Plant:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int) -> None:
         """Advance (q, v) in place by n plant steps with τ held."""
         dt = self.dt
-        step = self._rk4 if self.method == "rk4" else self._euler
+        if self.method != "rk4":
+            step = self._euler
+        elif self.model.is_vector_space and self.environment.kernel is not None:
+            step = self._rk4_compiled
+        else:
+            step = self._rk4
         for i in range(n):
             step(t + i * dt, q, v, tau, dt)
+
+    def _rk4_compiled(self, t, q, v, tau, dt) -> None:
+        """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
+        m, d, W, E, kind = self._m, self._d, self._W, self._E, self._kind
+        qs, v1, v2, v3, v4, tot = self._rows
+        h2 = 0.5 * dt
+        _stage_torque(q, v, W, v, 0.0, 1, 1, t, tau, kind, E)
+        a1 = pin.aba(m, d, q, v, tot)
+        _stage_torque(q, v, W, a1, h2, 1, 2, t + h2, tau, kind, E)
+        a2 = pin.aba(m, d, qs, v2, tot)
+        _stage_torque(q, v, W, a2, h2, 2, 3, t + h2, tau, kind, E)
+        a3 = pin.aba(m, d, qs, v3, tot)
+        _stage_torque(q, v, W, a3, dt, 3, 4, t + dt, tau, kind, E)
+        a4 = pin.aba(m, d, qs, v4, tot)
+        _rk4_finish(q, v, W, a1, a2, a3, a4, dt)
 
     def _euler(self, t, q, v, tau, dt) -> None:
         a = self.acceleration(t, q, v, tau)

@@ -35,6 +35,15 @@ class Signals:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[self.slices[name]]
 
+    def bounds(self, names: Sequence[str]) -> np.ndarray:
+        """(start, stop) of each named signal, shape (len(names), 2), for compiled kernels.
+
+        A kernel takes ``data`` and these bounds instead of one view per signal: numba's call
+        overhead grows with the number of array arguments.
+        """
+        return np.array([(self.slices[n].start, self.slices[n].stop) for n in names],
+                        dtype=np.int64)
+
     def locate(self, flat_index: int) -> tuple[str, int]:
         """(signal name, element) of an index into ``data``."""
         for name, s in self.slices.items():

@@ -16,18 +16,25 @@ from numba import njit
 
 from ..functions import phi_e1_into, phi_into, singularity_coefficients
 from ..parameters import Params, param
-from .base import Controller
+from .base import Controller, inverse_dynamics_law, tracking_errors
 
 
 @njit(cache=True)
-def _at_acceleration(e1, e2, ddq_r, s_ec, pe1, slope, tmp, acc, T1, rho1, band, k1, k2, T2,
-                     rho2) -> None:
+def _at_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc, s_ec, pe1, slope, tmp, band, k1, k2 = (
+        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
+        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
+        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]], data[b[8, 0]:b[8, 1]],
+        data[b[9, 0]:b[9, 1]], data[b[10, 0]:b[10, 1]])
+    T1, rho1, T2, rho2 = c[0], c[1], c[2], c[3]
+    tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     phi_e1_into(e1, T1, rho1, band, k1, k2, pe1, slope)
     for i in range(e1.shape[0]):
         s_ec[i] = e2[i] + pe1[i]
     phi_into(s_ec, T2, rho2, tmp)
     for i in range(e1.shape[0]):
         acc[i] = ddq_r[i] - slope[i] * e2[i] - tmp[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
 
 
 class ArbitraryTimeSMCParams(Params):
@@ -52,18 +59,19 @@ class ArbitraryTimeSMC(Controller):
     def __init__(self, model, control_period, params=None) -> None:
         super().__init__(model, control_period, params)
         prm: ArbitraryTimeSMCParams = self.params  # type: ignore[assignment]
+        self._compile(_at_step, ("s_ec", "phi_e1", "slope", "tmp", "band", "k1", "k2"),
+                      [prm.T_ec1, prm.rho_ec1, prm.T_ec2, prm.rho_ec2])
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        prm = self.params
         k1, k2 = singularity_coefficients(prm.T_ec1, prm.rho_ec1, prm.band, prm.variant)
-        n = self.nv
-        s = self.signals
-        self._views = (s["s_ec"], s["phi_e1"], s["slope"], s["tmp"])
-        self._consts = (prm.T_ec1, prm.rho_ec1, np.full(n, prm.band), np.full(n, k1),
-                        np.full(n, k2), prm.T_ec2, prm.rho_ec2)
+        self.signals["band"][:] = prm.band
+        self.signals["k1"][:] = k1
+        self.signals["k2"][:] = k2
 
     def signal_spec(self):
         n = self.nv
-        return [("s_ec", n, True), ("phi_e1", n, False), ("slope", n, False), ("tmp", n, False)]
-
-    def _acceleration(self, ddq_r) -> None:
-        s_ec, pe1, slope, tmp = self._views
-        _at_acceleration(self._e1, self._e2, ddq_r, s_ec, pe1, slope, tmp, self._acc,
-                         *self._consts)
+        return [("s_ec", n, True), ("phi_e1", n, False), ("slope", n, False), ("tmp", n, False),
+                ("band", n, False), ("k1", n, False), ("k2", n, False)]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import abc
 from typing import Any, ClassVar, Mapping
 
 import numpy as np
@@ -16,10 +15,11 @@ from ..signals import Signals
 
 
 @njit(cache=True)
-def vector_errors(q, dq, q_r, dq_r, e1, e2) -> None:
-    """e1 = q - q_r, e2 = q̇ - q̇_r for arms whose configuration is a vector space."""
+def tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given) -> None:
+    """e2 = q̇ - q̇_r, and e1 = q - q_r unless ``e1_given`` (q ⊖ q_r computed by Pinocchio)."""
     for i in range(dq.shape[0]):
-        e1[i] = q[i] - q_r[i]
+        if not e1_given:
+            e1[i] = q[i] - q_r[i]
         e2[i] = dq[i] - dq_r[i]
 
 
@@ -34,8 +34,11 @@ def inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau) -> None:
         tau[i] = s
 
 
-class Controller(abc.ABC):
+class Controller:
     r"""Tracks the (reshaped) reference :math:`q_r, \dot q_r, \ddot q_r`.
+
+    A law subclasses this and calls :meth:`_compile` with its compiled step, its own signals
+    and its constants.
 
     Attributes:
         signals: the block's state and diagnostics in one buffer; ``tau`` is the output.
@@ -60,6 +63,7 @@ class Controller(abc.ABC):
                                 ("acc", n, False), *self.signal_spec()])
         self.tau = self.signals["tau"]
         self._e1, self._e2, self._acc = (self.signals[k] for k in ("e1", "e2", "acc"))
+        self._e1_given = not model.is_vector_space
 
     def signal_spec(self) -> list[tuple[str, int, bool]]:
         """Extra (name, size, recorded) signals of this law."""
@@ -82,18 +86,23 @@ class Controller(abc.ABC):
         """
         if terms is None:
             terms = self.model.terms(q, dq)
-        if self.model.is_vector_space:
-            vector_errors(q, dq, q_r, dq_r, self._e1, self._e2)
-        else:
+        given = self._e1_given
+        if given:
             self._e1[:] = pin.difference(self.model.model, q_r, q)
-            self._e2[:] = dq - dq_r
-        self._acceleration(ddq_r)
-        inverse_dynamics_law(terms.M, terms.C, terms.G, dq, self._acc, tau_ext_hat, self.tau)
+        self._kernel(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, terms.M, terms.C, terms.G,
+                     self.signals.data, self._bounds, self._consts, given)
         return self.tau
 
-    @abc.abstractmethod
-    def _acceleration(self, ddq_r: np.ndarray) -> None:
-        """Write the commanded acceleration into ``self._acc`` from e1, e2 and ddq_r."""
+    #: compiled step ``kernel(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, bounds, consts,
+    #: e1_given)``: errors, commanded acceleration and Eq. (15)'s torque; ``bounds`` rows are
+    #: tau, e1, e2, acc, then the law's own signals (``law_signals``).
+    _kernel: Any = None
+
+    def _compile(self, kernel: Any, law_signals: tuple[str, ...], consts: list[float]) -> None:
+        """Bind the law's compiled step, its signals and its constants."""
+        self._kernel = kernel
+        self._bounds = self.signals.bounds(("tau", "e1", "e2", "acc", *law_signals))
+        self._consts = np.array(consts, dtype=float)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r}, h={self.h})"

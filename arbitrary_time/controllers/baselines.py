@@ -13,22 +13,33 @@ from numba import njit
 
 from ..functions import predefined_phi_into
 from ..parameters import Params, param
-from .base import Controller
+from .base import Controller, inverse_dynamics_law, tracking_errors
 
 
 @njit(cache=True)
-def _pt_acceleration(e1, e2, ddq_r, s, tmp, acc, lam, T, eta) -> None:
+def _pt_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc, s, tmp = (data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]],
+                                data[b[2, 0]:b[2, 1]], data[b[3, 0]:b[3, 1]],
+                                data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]])
+    lam, T, eta = c[0], c[1], c[2]
+    tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     for i in range(e1.shape[0]):
         s[i] = e2[i] + lam * e1[i]
     predefined_phi_into(s, T, eta, tmp)
     for i in range(e1.shape[0]):
         acc[i] = ddq_r[i] - lam * e2[i] - tmp[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
 
 
 @njit(cache=True)
-def _pd_acceleration(e1, e2, ddq_r, acc, kp, kd) -> None:
+def _pd_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc = (data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
+                        data[b[3, 0]:b[3, 1]])
+    kp, kd = c[0], c[1]
+    tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     for i in range(e1.shape[0]):
         acc[i] = ddq_r[i] - kd * e2[i] - kp * e1[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
 
 
 class PredefinedTimeSMCParams(Params):
@@ -47,13 +58,13 @@ class PredefinedTimeSMC(Controller):
     description = "predefined-time SMC of [13] with linear surface (Fig. 5 baseline)"
     Params = PredefinedTimeSMCParams
 
+    def __init__(self, model, control_period, params=None) -> None:
+        super().__init__(model, control_period, params)
+        p = self.params
+        self._compile(_pt_step, ("s_ec", "tmp"), [p.lam, p.T_c, p.eta])
+
     def signal_spec(self):
         return [("s_ec", self.nv, True), ("tmp", self.nv, False)]
-
-    def _acceleration(self, ddq_r) -> None:
-        p = self.params
-        _pt_acceleration(self._e1, self._e2, ddq_r, self.signals["s_ec"], self.signals["tmp"],
-                         self._acc, p.lam, p.T_c, p.eta)
 
 
 class ComputedTorquePDParams(Params):
@@ -71,5 +82,6 @@ class ComputedTorquePD(Controller):
     description = "computed-torque PD (exponential convergence)"
     Params = ComputedTorquePDParams
 
-    def _acceleration(self, ddq_r) -> None:
-        _pd_acceleration(self._e1, self._e2, ddq_r, self._acc, self.params.kp, self.params.kd)
+    def __init__(self, model, control_period, params=None) -> None:
+        super().__init__(model, control_period, params)
+        self._compile(_pd_step, (), [self.params.kp, self.params.kd])

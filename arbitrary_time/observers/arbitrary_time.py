@@ -19,13 +19,21 @@ from numba import njit
 from ..functions import phi_into
 from ..parameters import Params, param
 from .base import Observer
-from .momentum_rate import RATE_SOURCES, momentum_terms
+from .momentum_rate import RATE_SOURCES, momentum_terms, source_residual
 
 
 @njit(cache=True)
-def _observer_step(p, w, w_prev, tau_prev, tau_raw, xi, v_f, s_o, e_vir, alpha, r_o, u_bar,
-                   tmp, h, T1, rho1, T2, rho2, beta_od, a_o, delta_od, gamma_o, eps_o, filt):
+def _observer_step(M, C, G, dq, tau_prev, tau_true, data, b, src, c):
+    p, w, w_prev, tau_raw, xi, v_f, s_o, e_vir, alpha, r_o, u_bar, tmp = (
+        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
+        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
+        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]], data[b[8, 0]:b[8, 1]],
+        data[b[9, 0]:b[9, 1]], data[b[10, 0]:b[10, 1]], data[b[11, 0]:b[11, 1]])
+    mode, L, h, T1, rho1, T2, rho2 = int(c[0]), c[1], c[2], c[3], c[4], c[5], c[6]
+    beta_od, a_o, delta_od, gamma_o, eps_o, filt = c[7], c[8], c[9], c[10], c[11], c[12]
     n = p.shape[0]
+    momentum_terms(M, C, G, dq, p, w)
+    source_residual(mode, p, w_prev, tau_prev, tau_true, src, h, L, tau_raw)
     # Eq. (7), explicit Euler over the period that ended: xi_k = xi_{k-1} + h xi_dot_{k-1}.
     phi_into(e_vir, T1, rho1, tmp)
     for i in range(n):
@@ -89,12 +97,13 @@ class ArbitraryTimeObserver(Observer):
         prm: ArbitraryTimeParams = self.params  # type: ignore[assignment]
         self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm.differentiator_gain)
         self.reads_true_torque = self.source.is_oracle  # type: ignore[misc]
-        s = self.signals
-        self._views = tuple(s[k] for k in ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat",
-                                           "s_o", "e_vir", "alpha_o", "r_o", "u_bar", "tmp"))
-        self._consts = (self.h, prm.T_o1, prm.rho_o1, prm.T_o2, prm.rho_o2, prm.beta_od,
-                        prm.a_o, prm.delta_od, prm.gamma_o, prm.eps_o,
-                        -math.expm1(-self.h / prm.iota_o))
+        self._bounds = self.signals.bounds(
+            ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "alpha_o",
+             "r_o", "u_bar", "tmp"))
+        self._consts = np.array([self.source.mode, prm.differentiator_gain, self.h, prm.T_o1,
+                                 prm.rho_o1, prm.T_o2, prm.rho_o2, prm.beta_od, prm.a_o,
+                                 prm.delta_od, prm.gamma_o, prm.eps_o,
+                                 -math.expm1(-self.h / prm.iota_o)])
 
     def signal_spec(self):
         n = self.nv
@@ -104,14 +113,16 @@ class ArbitraryTimeObserver(Observer):
                 ("w", n, False), ("w_prev", n, False), ("tmp", n, False)]
 
     def _reset(self, q, dq, terms) -> None:
-        p, w, w_prev, *_ = self._views
+        s = self.signals
+        p, w, w_prev = s["p"], s["w"], s["w_prev"]
         momentum_terms(terms.M, terms.C, terms.G, dq, p, w)
         w_prev[:] = w
         self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (SPEC A11)
         self.source.reset(p)
 
     def _update(self, q, dq, tau_prev, terms, tau_ext_true) -> None:
-        p, w, w_prev, tau_raw, *rest = self._views
-        momentum_terms(terms.M, terms.C, terms.G, dq, p, w)
-        self.source.residual(p, w_prev, tau_prev, tau_ext_true, tau_raw)
-        _observer_step(p, w, w_prev, tau_prev, tau_raw, *rest, *self._consts)
+        if self.reads_true_torque and tau_ext_true is None:
+            raise ValueError("the oracle momentum-rate source needs the true external torque")
+        _observer_step(terms.M, terms.C, terms.G, dq, tau_prev,
+                       tau_ext_true if tau_ext_true is not None else tau_prev,
+                       self.signals.data, self._bounds, self.source.state, self._consts)

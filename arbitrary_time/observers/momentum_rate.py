@@ -54,15 +54,37 @@ def _levant_step(p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray, h: flo
         out[i] = z1[i]
 
 
+SOURCE_BACKWARD_DIFFERENCE = 0
+SOURCE_SLIDING_MODE = 1
+SOURCE_ORACLE = 2
+
+
+@njit(cache=True)
+def source_residual(mode, p, w_prev, tau_prev, tau_true, state, h, L, out) -> None:
+    """τ_raw of the selected source (see the classes below) into ``out``."""
+    n = p.shape[0]
+    if mode == SOURCE_BACKWARD_DIFFERENCE:
+        _backward_difference(p, state[:n], w_prev, tau_prev, h, out)
+    elif mode == SOURCE_SLIDING_MODE:
+        _levant_step(p, w_prev, tau_prev, h, L, state[:n], state[n:2 * n], state[2 * n:], out)
+    else:
+        for i in range(n):
+            out[i] = tau_true[i]
+
+
 class MomentumRateSource(abc.ABC):
     """Turns measured momentum into the raw residual τ_raw ≈ τ_ext.
 
+    A source is a mode of the compiled observer step (:func:`source_residual`) plus its state.
+
     Attributes:
         is_oracle: True only for the ablation that reads the true torque.
+        state: the source's own state, shape (3 nv,).
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
+    mode: ClassVar[int] = -1
     is_oracle: ClassVar[bool] = False
 
     def __init__(self, nv: int, h: float, gain: float) -> None:
@@ -75,24 +97,17 @@ class MomentumRateSource(abc.ABC):
     def reset(self, p: np.ndarray) -> None:
         """Start from the momentum measured at t = 0."""
 
-    @abc.abstractmethod
-    def residual(self, p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray,
-                 tau_ext_true: np.ndarray | None, out: np.ndarray) -> None:
-        """Write τ_raw for the period that just ended into ``out``."""
-
 
 class BackwardDifference(MomentumRateSource):
     r""":math:`\dot p_k \approx (p_k - p_{k-1})/h` (the default; realistic and cheap)."""
 
     name = "backward_difference"
     description = "synchronized backward difference of p = M q̇ (default)"
+    mode = SOURCE_BACKWARD_DIFFERENCE
 
     def reset(self, p: np.ndarray) -> None:
         self.state[:] = 0.0
         self.state[: self.nv] = p
-
-    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
-        _backward_difference(p, self.state[: self.nv], w_prev, tau_prev, self.h, out)
 
 
 class SlidingModeDifferentiator(MomentumRateSource):
@@ -106,16 +121,12 @@ class SlidingModeDifferentiator(MomentumRateSource):
 
     name = "sliding_mode"
     description = "Levant robust exact differentiator (not the paper's exact [20])"
+    mode = SOURCE_SLIDING_MODE
 
     def reset(self, p: np.ndarray) -> None:
         n = self.nv
         self.state[:] = 0.0
         self.state[n:2 * n] = p
-
-    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
-        n = self.nv
-        s = self.state
-        _levant_step(p, w_prev, tau_prev, self.h, self.gain, s[:n], s[n:2 * n], s[2 * n:], out)
 
 
 class Oracle(MomentumRateSource):
@@ -124,15 +135,11 @@ class Oracle(MomentumRateSource):
 
     name = "oracle"
     description = "ABLATION: reads the true external torque"
+    mode = SOURCE_ORACLE
     is_oracle = True
 
     def reset(self, p: np.ndarray) -> None:
         self.state[:] = 0.0
-
-    def residual(self, p, w_prev, tau_prev, tau_ext_true, out) -> None:
-        if tau_ext_true is None:
-            raise ValueError("the oracle momentum-rate source needs the true external torque")
-        out[:] = tau_ext_true
 
 
 RATE_SOURCES: dict[str, type[MomentumRateSource]] = {

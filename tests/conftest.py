@@ -1,0 +1,32 @@
+"""Shared fixtures: robots loaded once per session and a seeded random generator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import arbitrary_time as at
+
+
+@pytest.fixture(scope="session")
+def twolink() -> at.RobotModel:
+    """The paper's 2-link arm, parameter Set A."""
+    return at.load_robot("twolink")
+
+
+@pytest.fixture(scope="session")
+def panda() -> at.RobotModel:
+    """Franka Panda with its fingers locked (7 joints)."""
+    return at.load_robot("panda")
+
+
+@pytest.fixture(scope="session")
+def twolink_continuous() -> at.RobotModel:
+    """Set A arm whose first joint is continuous (nq = 3, nv = 2)."""
+    return at.load_robot("twolink_continuous")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A seeded generator: tests are deterministic."""
+    return np.random.default_rng(42)
