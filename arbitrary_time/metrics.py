@@ -73,7 +73,10 @@ def summarize(result: Any, bands: dict[str, float] | None = None) -> dict[str, A
             continue
         measured = settling_time(t, result[key], band)
         bound = bounds.get(key)
-        ok = None if bound is None else (measured is not None and measured <= bound)
+        if bound is None or (measured is None and t[-1] < bound):
+            ok = None  # no bound, or the run ends before the bound: nothing to judge
+        else:
+            ok = measured is not None and measured <= bound
         settling[key] = {"band": band, "measured_s": measured, "bound_s": bound, "pass": ok}
     tau = result["tau"]
     peak = float(np.max(np.abs(tau))) if tau.size else math.nan

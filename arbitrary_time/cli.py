@@ -1,0 +1,486 @@
+"""Command line: ``atc-sim [run|list|check|paper|replay] ...`` (``atc-sim`` alone = ``paper``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import tomllib
+import traceback
+from pathlib import Path
+from typing import Any, Sequence
+
+from .exceptions import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    ArbitraryTimeError,
+    ConfigError,
+    ResultIOError,
+    SimulationError,
+)
+
+SUBCOMMANDS = ("run", "list", "check", "paper", "replay")
+DEFAULT_PAPER_DIR = "atc-paper"
+EXIT_INTERNAL = 1
+
+
+class UsageError(ArbitraryTimeError):
+    """Bad command-line syntax (unknown flag, missing value)."""
+
+    exit_code = EXIT_USAGE
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse would print usage and exit(2)
+        raise UsageError(message, f"see '{self.prog} --help'")
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+# --------------------------------------------------------------------------------------------
+def _key_value(text: str) -> tuple[str, Any]:
+    """Parse KEY=VALUE; VALUE is read as TOML (numbers, true/false, [lists], "strings")."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    key, raw = text.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.strip(), value
+
+
+def _numbers(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+
+
+def _add_robot_args(p: argparse.ArgumentParser, required: bool = False) -> None:
+    g = p.add_mutually_exclusive_group(required=required)
+    g.add_argument("--robot", metavar="NAME", help="registered robot (see 'atc-sim list')")
+    g.add_argument("--urdf", metavar="PATH", help="path to a URDF file")
+    p.add_argument("--lock", nargs="*", metavar="JOINT",
+                   help="joints to freeze (default: the robot's own, e.g. Panda's fingers)")
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    from .config import SimulationConfig
+    from .controllers import CONTROLLERS
+    from .environments import ENVIRONMENTS
+    from .observers import OBSERVERS
+    from .references import REFERENCES
+
+    d = SimulationConfig()
+    _add_robot_args(p)
+    p.add_argument("--config", metavar="FILE",
+                   help="TOML file (or a run's metadata.json) with the same keys as these flags; "
+                        "flags override it")
+    p.add_argument("--duration", type=float, help=f"simulated time [s] (default {d.duration})")
+    p.add_argument("--control-period", type=float,
+                   help=f"observer/controller period h [s] (default {d.control_period})")
+    p.add_argument("--plant-step", type=float,
+                   help="plant integration step [s]; must divide the control period "
+                        "(default: the control period)")
+    p.add_argument("--integrator", choices=("rk4", "semi_implicit_euler"),
+                   help=f"plant integrator (default {d.integrator})")
+    p.add_argument("--record-every", type=int,
+                   help="record one control step in N (default 0 = one sample per ms)")
+    p.add_argument("--observer", choices=sorted(OBSERVERS),
+                   help=f"force observer (default {d.observer})")
+    p.add_argument("--rate-source", choices=("backward_difference", "sliding_mode", "oracle"),
+                   help="how the arbitrary_time observer gets p-dot (default "
+                        "backward_difference; oracle is an ablation that reads the truth)")
+    p.add_argument("--observer-param", action="append", type=_key_value, metavar="KEY=VALUE",
+                   default=[], help="observer parameter, e.g. T_o1=0.5 (repeatable)")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS),
+                   help=f"tracking controller (default {d.controller})")
+    p.add_argument("--controller-param", action="append", type=_key_value,
+                   metavar="KEY=VALUE", default=[],
+                   help="controller parameter, e.g. T_ec1=1.5 rho_ec1=0.2 (repeatable)")
+    p.add_argument("--no-admittance", action="store_true",
+                   help="track q_d directly (no admittance reshaping, Eq. 2)")
+    p.add_argument("--admittance-param", action="append", type=_key_value,
+                   metavar="KEY=VALUE", default=[],
+                   help="admittance Md / Cd / Kd (1 or nv values) (defaults 1, 20, 100)")
+    p.add_argument("--environment", choices=sorted(ENVIRONMENTS),
+                   help=f"environment producing the true external torque "
+                        f"(default {d.environment})")
+    p.add_argument("--env-param", action="append", type=_key_value, metavar="KEY=VALUE",
+                   default=[], help="environment parameter, e.g. ke=10 (repeatable)")
+    p.add_argument("--ee-frame", metavar="FRAME",
+                   help="contact frame of the 'contact' environment (default: end effector)")
+    p.add_argument("--contact-kind", choices=("plane", "spring"),
+                   help="contact environment: plane or spring (default plane)")
+    p.add_argument("--contact-stiffness", type=float,
+                   help="contact penalty stiffness [N/m] (default 1000)")
+    p.add_argument("--contact-damping", type=float,
+                   help="contact penalty damping [N s/m] (default 10)")
+    p.add_argument("--reference", choices=sorted(REFERENCES),
+                   help=f"desired trajectory (default {d.reference})")
+    p.add_argument("--reference-param", action="append", type=_key_value,
+                   metavar="KEY=VALUE", default=[],
+                   help="reference parameter, e.g. amplitude=0.3 frequency=0.2 [rad, Hz]")
+    p.add_argument("--reference-csv", metavar="PATH",
+                   help="CSV trajectory (columns t, one per joint); implies --reference csv")
+    p.add_argument("--q0", type=_numbers, metavar="'Q1 Q2 ...'",
+                   help="initial configuration [rad] (default: q_d(0) + initial offset)")
+    p.add_argument("--initial-offset", type=float,
+                   help=f"offset of q(0) from q_d(0) per joint [rad] "
+                        f"(default {d.initial_offset})")
+    p.add_argument("--torque-limit", metavar="none|urdf|'T1 T2 ...'",
+                   help="actuator torque limits [N m] (default none)")
+    p.add_argument("--noise-q", type=float, help="std of position noise [rad] (default 0)")
+    p.add_argument("--noise-dq", type=float, help="std of velocity noise [rad/s] (default 0)")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
+    p.add_argument("--out", metavar="DIR",
+                   help="output folder (default atc-out/<robot>)")
+    p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The ``atc-sim`` parser with its subcommands."""
+    parser = _Parser(prog="atc-sim", formatter_class=_Formatter, description=(
+        "Sensorless interaction control with arbitrary convergence time "
+        "(Yang, Hua and Li, TCAS-II 2022) for any URDF arm.\n\n"
+        "  atc-sim                       reproduce the paper's experiment (= atc-sim paper)\n"
+        "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
+        "  atc-sim list | check | replay DIR"))
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    run = sub.add_parser("run", formatter_class=_Formatter, help="simulate one configuration",
+                         description="Simulate one closed-loop run and save result.npz, "
+                                     "metadata.json, config.toml and summary.json.")
+    _add_run_args(run)
+    run.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+
+    sub.add_parser("list", formatter_class=_Formatter,
+                   help="registered robots, observers, controllers, environments")
+
+    check = sub.add_parser("check", formatter_class=_Formatter,
+                           help="dynamics doctor: joints, mass, meshes, identity residuals")
+    _add_robot_args(check, required=True)
+    check.add_argument("--samples", type=int, default=5, help="random states to test")
+    check.add_argument("--allow-bad-inertia", action="store_true",
+                       help="downgrade inertia checks to warnings (explicit opt-in)")
+    check.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+
+    paper = sub.add_parser("paper", formatter_class=_Formatter,
+                           help="reproduce the paper's Section IV (Figs. 2-5) with a report")
+    paper.add_argument("--out", default=DEFAULT_PAPER_DIR, metavar="DIR",
+                       help="output folder for figures, report.md and metrics.json")
+    paper.add_argument("--quick", action="store_true",
+                       help="shortened horizons and sweep (seconds instead of minutes)")
+    paper.add_argument("--workers", type=int, default=2, help="worker processes")
+    paper.add_argument("--quiet", action="store_true", help="no progress output")
+    paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+
+    replay = sub.add_parser("replay", formatter_class=_Formatter,
+                            help="meshcat replay of a saved run (live on 127.0.0.1, or --html)")
+    replay.add_argument("directory", metavar="DIR", help="a run's output folder")
+    replay.add_argument("--html", metavar="FILE",
+                        help="write a self-contained HTML file instead of serving live")
+    replay.add_argument("--speed", type=float, default=1.0,
+                        help="playback speed (1 = real time)")
+    replay.add_argument("--ghost", action="store_true", help="also draw q_r as a ghost arm")
+    replay.add_argument("--loop", action="store_true", help="loop the live replay forever")
+    replay.add_argument("--port", type=int, default=None,
+                        help="port of the live viewer on 127.0.0.1 (default: a free one)")
+    replay.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    return parser
+
+
+# --------------------------------------------------------------------------------------------
+def _config_from_args(args: argparse.Namespace):
+    from .config import SimulationConfig, load_config_file
+
+    config = load_config_file(args.config) if args.config else SimulationConfig()
+    changes: dict[str, Any] = {}
+    if args.robot or args.urdf:
+        changes["robot"] = args.robot or str(Path(args.urdf).expanduser().resolve())
+    if args.lock is not None:
+        changes["lock"] = args.lock
+    simple = {"duration": "duration", "control_period": "control_period",
+              "plant_step": "plant_step", "integrator": "integrator",
+              "record_every": "record_every", "observer": "observer",
+              "controller": "controller", "environment": "environment",
+              "reference": "reference", "q0": "q0", "initial_offset": "initial_offset",
+              "noise_q": "noise_q", "noise_dq": "noise_dq", "seed": "seed"}
+    for attr, key in simple.items():
+        value = getattr(args, attr)
+        if value is not None:
+            changes[key] = value
+    if args.no_admittance:
+        changes["admittance"] = False
+    if args.torque_limit is not None:
+        tl = args.torque_limit.strip()
+        changes["torque_limit"] = tl if tl in ("none", "urdf") else _parse_numbers(tl)
+
+    def merged(name: str, pairs: list[tuple[str, Any]], extra: dict[str, Any]) -> None:
+        # a different law keeps none of the file's parameters for the old one
+        same = changes.get(name[:-7], getattr(config, name[:-7])) == getattr(config, name[:-7])
+        params = dict(getattr(config, name)) if same else {}
+        params.update(dict(pairs))
+        params.update({k: v for k, v in extra.items() if v is not None})
+        if params != dict(getattr(config, name)):
+            changes[name] = params
+
+    obs_extra = {"rate_source": args.rate_source}
+    merged("observer_params", args.observer_param, obs_extra)
+    merged("controller_params", args.controller_param, {})
+    merged("admittance_params", args.admittance_param, {})
+    env_extra = {"frame": args.ee_frame, "kind": args.contact_kind,
+                 "stiffness": args.contact_stiffness, "damping": args.contact_damping}
+    if any(v is not None for v in env_extra.values()):
+        if changes.get("environment", config.environment) != "contact":
+            raise ConfigError("--ee-frame and --contact-* need --environment contact",
+                              "environment")
+    merged("environment_params", args.env_param, env_extra)
+    if args.reference_csv:
+        changes["reference"] = "csv"
+        changes["reference_params"] = {"path": str(Path(args.reference_csv).resolve())}
+    else:
+        merged("reference_params", args.reference_param, {})
+    return config.replace(**changes) if changes else config
+
+
+def _parse_numbers(text: str) -> list[float]:
+    try:
+        return _numbers(text)
+    except argparse.ArgumentTypeError as exc:
+        raise ConfigError(str(exc), "--torque-limit") from None
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, label: str, enabled: bool = True, width: int = 30) -> None:
+        self.label, self.enabled, self.width = label, enabled, width
+        self._last = -1
+        self._start = time.perf_counter()
+
+    def __call__(self, done: float, total: float) -> None:
+        if not self.enabled or total <= 0:
+            return
+        pct = int(100 * done / total)
+        step = 1 if sys.stderr.isatty() else 10
+        if pct == self._last or (pct % step and pct < 100):
+            return
+        self._last = pct
+        fill = self.width * pct // 100
+        elapsed = time.perf_counter() - self._start
+        end = "\r" if sys.stderr.isatty() else "\n"
+        sys.stderr.write(f"{self.label} [{'#' * fill}{'.' * (self.width - fill)}] "
+                         f"{pct:3d}% {elapsed:5.1f} s{end if pct < 100 else ''}")
+        if pct >= 100:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .config import to_toml
+    from .metrics import summarize
+    from .model import load_robot
+    from .simulation import simulate
+
+    config = _config_from_args(args)
+    model = load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+    out = Path(args.out) if args.out else Path("atc-out") / model.name
+    bar = ProgressBar(f"simulating {model.name}", enabled=not args.quiet)
+    try:
+        result = simulate(config, model=model, progress=bar)
+    except SimulationError as exc:
+        if exc.result is not None:
+            bar(1, 1)
+            _save_run(exc.result, config, out, to_toml, summarize)
+            sys.stderr.write(f"partial result ({exc.result.status}) saved to {out}\n")
+        raise
+    summary = _save_run(result, config, out, to_toml, summarize)
+    if args.html:
+        from .visualization import write_html
+
+        write_html(args.html, model, result["t"], result["q"], **_replay_extras(result, model))
+    if not args.quiet:
+        _print_summary(summary, result, out, args.html)
+    return EXIT_OK
+
+
+def _save_run(result, config, out: Path, to_toml, summarize) -> dict[str, Any]:
+    result.save(out)
+    summary = summarize(result)
+    summary["status"] = result.status
+    summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
+    _write_text(out / "config.toml", to_toml(config))
+    _write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    return summary
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write atomically (temporary file, then rename)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ResultIOError(f"cannot write: {exc.strerror}", str(path)) from exc
+
+
+def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None) -> None:
+    meta = result.metadata
+    obs = meta.get("observer", {})
+    label = " [ORACLE ABLATION: reads the true torque]" if obs.get("oracle") else ""
+    print(f"robot {meta['robot']['name']} (nv = {meta['robot']['nv']}), observer "
+          f"{obs.get('name')}{label}, controller {meta.get('controller', {}).get('name')}")
+    for key, s in summary["settling"].items():
+        measured = "not settled" if s["measured_s"] is None else f"{s['measured_s']:.3f} s"
+        verdict = {True: "PASS", False: "FAIL", None: "run ends first"}[s["pass"]]
+        bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
+        print(f"  {key:6s} enters |.| < {s['band']:g} at {measured}{bound}")
+    print(f"  peak |tau| = {summary['peak_torque']:.4g} N m; saturated steps: "
+          f"{meta.get('saturated_steps', 0)}")
+    print(f"results in {out}/ (result.npz, metadata.json, config.toml, summary.json)")
+    if html:
+        print(f"replay in {html}")
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from .controllers import CONTROLLERS
+    from .environments import ENVIRONMENTS
+    from .observers import OBSERVERS, RATE_SOURCES
+    from .references import REFERENCES
+    from .robots import ROBOTS
+
+    sections = [("robots", {k: v.description for k, v in ROBOTS.items()}),
+                ("observers", {k: v.description for k, v in OBSERVERS.items()}),
+                ("rate sources (observer arbitrary_time)",
+                 {k: v.description for k, v in RATE_SOURCES.items()}),
+                ("controllers", {k: v.description for k, v in CONTROLLERS.items()}),
+                ("environments", {k: v.description for k, v in ENVIRONMENTS.items()}),
+                ("references", {k: v.description for k, v in REFERENCES.items()})]
+    for title, items in sections:
+        print(f"{title}:")
+        for name, desc in items.items():
+            print(f"  {name:20s} {desc}")
+    return EXIT_OK
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .check import check_robot, format_report, require_pass
+    from .model import load_robot
+
+    source = args.robot or args.urdf
+    model = load_robot(source, lock=args.lock, allow_bad_inertia=args.allow_bad_inertia)
+    report = check_robot(model, samples=args.samples)
+    print(format_report(report))
+    require_pass(report)
+    return EXIT_OK
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from .paper import run_paper
+
+    def progress(label: str, fraction: float) -> None:
+        if not args.quiet:
+            sys.stderr.write(f"\r[{int(100 * fraction):3d}%] {label:60.60s}")
+            if fraction >= 1:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,
+                        workers=args.workers)
+    print(f"report:  {outputs.report}")
+    print(f"metrics: {outputs.metrics}")
+    for name, path in outputs.figures.items():
+        print(f"figure:  {path}")
+    print("all claims PASS" if outputs.passed else "some claims FAIL (see the report)")
+    return EXIT_OK
+
+
+def _replay_extras(result, model) -> dict[str, Any]:
+    import numpy as np
+
+    from .wrench import estimated_contact_force
+
+    extras: dict[str, Any] = {}
+    if "q_r" in result:
+        extras["q_ghost"] = result["q_r"]
+    if "f_ext" in result and "contact_point" in result:
+        points = result["contact_point"]
+        frame = result.metadata.get("config", {}).get("environment_params", {}).get("frame")
+        hat = estimated_contact_force(model, result["q"], result["tau_ext_hat"],
+                                      frame or model.default_ee_frame())
+        extras["forces"] = {"true": (points, result["f_ext"]),
+                            "estimated": (points, np.asarray(hat))}
+    return extras
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .model import load_robot
+    from .results import SimulationResult
+    from .visualization import replay_live, write_html
+
+    result = SimulationResult.load(args.directory)
+    cfg = result.metadata.get("config", {})
+    robot = result.metadata.get("robot", {})
+    model = load_robot(robot.get("source", cfg.get("robot", "")), lock=cfg.get("lock"),
+                       gravity=cfg.get("gravity"))
+    extras = _replay_extras(result, model)
+    if not args.ghost:
+        extras.pop("q_ghost", None)
+    if args.html:
+        path = write_html(args.html, model, result["t"], result["q"], **extras)
+        print(f"wrote {path}")
+        return EXIT_OK
+    replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
+                port=args.port, on_ready=lambda url: print(f"viewer at {url}", flush=True),
+                **extras)
+    return EXIT_OK
+
+
+COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
+            "replay": _cmd_replay}
+
+
+def _normalize(argv: list[str]) -> list[str]:
+    """No arguments: the paper; no subcommand but options: run."""
+    if not argv:
+        return ["paper"]
+    first = next((a for a in argv if a != "--debug"), None)
+    if first is None:
+        return argv + ["paper"]
+    if first in SUBCOMMANDS or first in ("-h", "--help"):
+        return argv
+    return ["run", *argv]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``atc-sim``; returns the exit code (see the README's table)."""
+    argv = _normalize(list(sys.argv[1:] if argv is None else argv))
+    debug = "--debug" in argv
+    try:
+        args = get_argument_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except ArbitraryTimeError as exc:
+        if debug:
+            traceback.print_exc()
+        where = f" ({exc.where})" if exc.where else ""
+        sys.stderr.write(f"error: {exc.what}{where}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("error: interrupted\n")
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug: say so in one line, trace only with --debug
+        if debug:
+            traceback.print_exc()
+        sys.stderr.write(f"error: internal error {type(exc).__name__}: {exc} "
+                         f"(rerun with --debug for a traceback)\n")
+        return EXIT_INTERNAL
+
