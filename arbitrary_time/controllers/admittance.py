@@ -14,14 +14,18 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from ..exceptions import ParameterError
 from ..model import RobotModel
 from ..parameters import Params, param
 from ..signals import Signals
 
 
 @njit(cache=True)
-def _admittance_step(q_d, dq_d, ddq_d, tau_hat, z, dz, q_r, dq_r, ddq_r, md, cd, kd, h,
-                     vector_space) -> None:
+def _admittance_step(q_d, dq_d, ddq_d, tau_hat, data, b, h, vector_space) -> None:
+    q_r, dq_r, ddq_r, z, dz, md, cd, kd = (
+        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
+        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
+        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]])
     for i in range(dz.shape[0]):
         ddz = (-tau_hat[i] - cd[i] * dz[i] - kd[i] * z[i]) / md[i]
         if vector_space:
@@ -63,13 +67,16 @@ class AdmittanceModel:
         if not enabled:
             self._diag = (np.ones(n), np.zeros(n), np.zeros(n))
         self.signals = Signals([("q_r", model.nq, True), ("dq_r", n, True),
-                                ("ddq_r", n, False), ("z", n, False), ("dz", n, False)])
+                                ("ddq_r", n, False), ("z", n, False), ("dz", n, False),
+                                ("Md", n, False), ("Cd", n, False), ("Kd", n, False)])
         self.q_r, self.dq_r, self.ddq_r, self._z, self._dz = (
             self.signals[k] for k in ("q_r", "dq_r", "ddq_r", "z", "dz"))
+        self._bounds = self.signals.bounds(("q_r", "dq_r", "ddq_r", "z", "dz", "Md", "Cd", "Kd"))
+        self._zero = np.zeros(n)
+        self.reset()
 
     @staticmethod
     def _diagonal(values: tuple, name: str, n: int) -> np.ndarray:
-        from ..exceptions import ParameterError
         if len(values) == 1:
             return np.full(n, values[0])
         if len(values) != n:
@@ -79,6 +86,8 @@ class AdmittanceModel:
     def reset(self) -> None:
         """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (SPEC A11)."""
         self.signals.data[:] = 0.0
+        for name, values in zip(("Md", "Cd", "Kd"), self._diag):
+            self.signals[name][:] = values
 
     def update(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
                tau_ext_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,7 +95,6 @@ class AdmittanceModel:
         vs = self.model.is_vector_space
         if not vs:
             self.q_r[:] = pin.integrate(self.model.model, q_d, self._z)
-        hat = tau_ext_hat if self.enabled else np.zeros_like(tau_ext_hat)
-        _admittance_step(q_d, dq_d, ddq_d, hat, self._z, self._dz, self.q_r, self.dq_r,
-                         self.ddq_r, *self._diag, self.h, vs)
+        hat = tau_ext_hat if self.enabled else self._zero
+        _admittance_step(q_d, dq_d, ddq_d, hat, self.signals.data, self._bounds, self.h, vs)
         return self.q_r, self.dq_r, self.ddq_r
