@@ -17,6 +17,9 @@ from .exceptions import (
     URDFValidationError,
 )
 from .model import DynamicsTerms, RobotModel, load_robot
+from .config import SimulationConfig, load_config_file
+from .results import SimulationResult
+from .simulation import Fault, simulate
 
 __all__ = [
     "__version__",
@@ -24,4 +27,5 @@ __all__ = [
     "ParameterError", "ResultIOError", "SimulationDiverged", "SimulationError",
     "SimulationInterrupted", "URDFValidationError",
     "DynamicsTerms", "RobotModel", "load_robot",
+    "SimulationConfig", "load_config_file", "SimulationResult", "Fault", "simulate",
 ]
