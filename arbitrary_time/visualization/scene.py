@@ -1,0 +1,329 @@
+"""The meshcat scene of a RobotModel: one object per visual geometry, placed by forward kinematics.
+
+Meshes come from the URDF's files (``.dae``, ``.stl``, ``.obj``), primitives (box, cylinder,
+sphere) from their dimensions, colours from the URDF. A mesh file that is missing or unreadable
+is drawn as a small box instead, with one warning naming the file.
+
+Scene commands are meshcat's "lowered" command dicts (``{"type": "set_object", "path": ...}``),
+ready for ``umsgpack.packb``: the live server streams them over a websocket and the HTML export
+embeds them, so neither needs meshcat's own (network-facing) server.
+"""
+
+from __future__ import annotations
+
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any, Sequence
+
+import coal
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..exceptions import ModelLoadError
+from ..model import RobotModel
+
+Array = NDArray[np.float64]
+Command = dict[str, Any]
+
+SCENE_ROOT = "/meshcat"
+ROBOT_PATH = "/meshcat/robot"
+GHOST_PATH = "/meshcat/ghost"
+CAMERA_OBJECT_PATH = "/Cameras/default/rotated/<object>"
+
+MESH_LOADERS = {".dae": mg.DaeMeshGeometry, ".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry}
+FALLBACK_EDGE = 0.05  # edge of the box drawn for a missing mesh [m]
+GHOST_COLOR = 0x3FBF6F
+GHOST_OPACITY = 0.35
+CAMERA_DIRECTION = np.array([0.9, -1.5, 0.7])  # from the arm towards the camera, world frame
+CAMERA_DISTANCE = 2.4  # camera distance from the arm's centre, in radii of the arm
+MIN_SIZE = 0.2  # smallest scene size [m]
+
+# three.js cylinders run along their local y axis, URDF cylinders along z: rotate +90 deg about x.
+Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+
+
+def matrix_list(T: Array) -> list[float]:
+    """A 4x4 homogeneous transform as the column-major list meshcat expects."""
+    return [float(x) for x in np.asarray(T, dtype=float).T.flatten()]
+
+
+def set_transform(path: str, T: Array) -> Command:
+    """Meshcat command placing the node at ``path`` (T: 4x4, metres)."""
+    return {"type": "set_transform", "path": path, "matrix": matrix_list(T)}
+
+
+def set_property(path: str, key: str, value: Any) -> Command:
+    """Meshcat command setting a three.js property (``visible``, ``position``...)."""
+    return {"type": "set_property", "path": path, "property": key, "value": value}
+
+
+def rgba_to_int(rgba: Sequence[float]) -> int:
+    """An RGB(A) colour with components in [0, 1] as the 0xRRGGBB integer three.js uses."""
+    r, g, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+# --- loading the visual geometry, with fallbacks for missing meshes ----------------------------
+def load_visual_geometry(model: RobotModel) -> pin.GeometryModel:
+    """The visual GeometryModel of ``model``; meshes that cannot be loaded become small boxes.
+
+    Pinocchio refuses a whole URDF when one mesh file is missing; in that case the URDF is
+    rebuilt with every unloadable ``<mesh>`` replaced by a box of edge ``FALLBACK_EDGE``
+    stretched by the mesh's scale, and one ``UserWarning`` names each file.
+
+    Raises:
+        ModelLoadError: the geometry cannot be built even without the meshes.
+    """
+    try:
+        return model.visual_model()
+    except (ValueError, RuntimeError):
+        pass
+    root = ET.parse(model.urdf_path).getroot()
+    usable: dict[str, Path | None] = {}
+    for geometry in root.findall("./link/visual/geometry"):
+        for mesh in geometry.findall("mesh"):
+            filename = mesh.get("filename", "")
+            if filename not in usable:
+                path = resolve_mesh(filename, model.urdf_path, model.package_dirs)
+                usable[filename] = path if path is not None and _coal_loads(path) else None
+                if usable[filename] is None:
+                    warnings.warn(f"mesh file {filename!r} is missing or unreadable; "
+                                  "drawing a box instead", UserWarning, stacklevel=3)
+            if usable[filename] is not None:
+                mesh.set("filename", str(usable[filename]))
+            else:
+                geometry.remove(mesh)
+                ET.SubElement(geometry, "box", size=" ".join(map(str, _fallback_size(mesh))))
+    return _build_geometry(model, ET.tostring(root, encoding="unicode"))
+
+
+def resolve_mesh(filename: str, urdf_path: Path, package_dirs: Sequence[Path]) -> Path | None:
+    """The file a URDF mesh reference points to, or None when no candidate exists.
+
+    Args:
+        filename: ``package://pkg/rel``, ``file:///abs``, an absolute or a relative path.
+        urdf_path: the URDF file (relative paths are tried from its folder first).
+        package_dirs: folders that contain the packages, or the relative paths.
+    """
+    if filename.startswith("package://"):
+        rel = filename[len("package://"):]
+        candidates = [Path(d) / rel for d in package_dirs]
+    elif filename.startswith("file://"):
+        candidates = [Path(filename[len("file://"):])]
+    elif Path(filename).is_absolute():
+        candidates = [Path(filename)]
+    else:
+        candidates = [urdf_path.parent / filename, *(Path(d) / filename for d in package_dirs)]
+    return next((c.resolve() for c in candidates if c.is_file()), None)
+
+
+def _coal_loads(path: Path) -> bool:
+    """Whether coal (Pinocchio's mesh loader) can read the mesh file."""
+    try:
+        coal.MeshLoader().load(str(path), np.ones(3))
+    except (ValueError, RuntimeError):
+        return False
+    return True
+
+
+def _fallback_size(mesh: ET.Element) -> Array:
+    """Box edges [m] replacing a URDF ``<mesh>`` element, from its ``scale`` attribute."""
+    try:
+        scale = np.array([float(s) for s in mesh.get("scale", "1 1 1").split()])
+    except ValueError:
+        scale = np.ones(3)
+    return fallback_edges(scale)
+
+
+def fallback_edges(scale: Sequence[float]) -> Array:
+    """Edges [m] of the box drawn for an unreadable mesh: FALLBACK_EDGE stretched by its scale.
+
+    The scale's proportions are kept, its magnitude is not (a mesh in millimetres, scale 0.001,
+    still gives a visible box); no edge is shorter than a tenth of the longest.
+    """
+    scale = np.abs(np.asarray(scale, dtype=float))
+    if scale.shape != (3,) or not np.all(np.isfinite(scale)) or scale.max() <= 0:
+        scale = np.ones(3)
+    return FALLBACK_EDGE * np.maximum(scale / scale.max(), 0.1)
+
+
+def _build_geometry(model: RobotModel, urdf_xml: str) -> pin.GeometryModel:
+    """Visual geometry of ``urdf_xml`` for ``model``, reduced like the model (locked joints)."""
+    full = pin.buildModelFromUrdf(str(model.urdf_path))
+    try:
+        geom = pin.buildGeomFromUrdfString(full, urdf_xml, pin.VISUAL,
+                                           package_dirs=[str(p) for p in model.package_dirs])
+    except (ValueError, RuntimeError) as exc:
+        raise ModelLoadError(f"cannot build the visual geometry: {exc}",
+                             str(model.urdf_path)) from exc
+    if model.locked_joints:
+        ids = [full.getJointId(n) for n in model.locked_joints]
+        _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
+    return geom
+
+
+# --- geometry objects as meshcat objects -------------------------------------------------------
+def lowered_mesh(geometry: mg.Geometry, material: mg.Material,
+                 matrix: Array | None = None) -> Command:
+    """A meshcat Mesh object as a dict, with its own transform ``matrix`` (4x4, identity).
+
+    meshcat 0.3's ``Object.lower`` writes a geometry's intrinsic transform row-major where
+    three.js reads column-major, so the matrix is written here instead.
+    """
+    lowered = mg.Mesh(geometry, material).lower()
+    lowered["object"]["matrix"] = matrix_list(np.eye(4) if matrix is None else matrix)
+    return lowered
+
+
+def mesh_object(obj: pin.GeometryObject) -> Command | None:
+    """The lowered meshcat object of a mesh geometry, read from its file; None if unreadable.
+
+    The mesh is drawn in its URDF colour (a ``.dae`` file's own materials are not used:
+    three.js drops parts of some Collada files, e.g. UR's, when it keeps them).
+    """
+    path = Path(obj.meshPath)
+    loader = MESH_LOADERS.get(path.suffix.lower())
+    if loader is None:
+        return None
+    try:
+        geometry = loader.from_file(str(path))
+    except (OSError, UnicodeDecodeError):
+        return None
+    lowered = lowered_mesh(geometry, _material(obj), np.diag([*obj.meshScale, 1.0]))
+    lowered["geometries"][0]["type"] = "_meshfile_geometry"  # meshcat 0.3 writes a deprecated name
+    return lowered
+
+
+def _material(obj: pin.GeometryObject, color: int | None = None,
+              opacity: float | None = None) -> mg.Material:
+    """Phong material with the URDF colour of ``obj`` (or the given colour and opacity)."""
+    rgba = np.asarray(obj.meshColor, dtype=float)
+    alpha = float(rgba[3]) if opacity is None else opacity
+    return mg.MeshPhongMaterial(color=rgba_to_int(rgba) if color is None else color,
+                                opacity=alpha, transparent=alpha < 1.0,
+                                depthWrite=alpha >= 1.0)
+
+
+def primitive_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, Array] | None:
+    """Meshcat geometry of a box, cylinder, sphere or capsule (as a cylinder), and its transform.
+
+    Returns None for anything else (meshes).
+    """
+    g = obj.geometry
+    if isinstance(g, coal.Box):
+        return mg.Box([float(x) for x in 2.0 * g.halfSide]), np.eye(4)
+    if isinstance(g, coal.Sphere):
+        return mg.Sphere(float(g.radius)), np.eye(4)
+    if isinstance(g, (coal.Cylinder, coal.Capsule)):
+        return mg.Cylinder(2.0 * float(g.halfLength), float(g.radius)), Y_TO_Z
+    return None
+
+
+def _ghost_mesh_geometry(obj: pin.GeometryObject) -> mg.Geometry | None:
+    """A loaded mesh's triangles (already scaled) as a meshcat geometry, for the ghost copy."""
+    bvh = obj.geometry
+    if not hasattr(bvh, "vertices") or bvh.num_tris == 0:
+        return None
+    faces = np.array([[bvh.tri_indices(i)[k] for k in range(3)] for i in range(bvh.num_tris)])
+    return mg.TriangularMeshGeometry(bvh.vertices(), faces)
+
+
+def geometry_object(obj: pin.GeometryObject, *, ghost: bool = False) -> Command:
+    """The lowered meshcat object drawing one Pinocchio visual geometry.
+
+    A mesh that cannot be read is replaced by a ``FALLBACK_EDGE`` box, with one warning naming
+    the file. The ghost copy is translucent and, for meshes, built from the loaded triangles.
+    """
+    material = _material(obj, GHOST_COLOR, GHOST_OPACITY) if ghost else _material(obj)
+    primitive = primitive_geometry(obj)
+    if primitive is not None:
+        return lowered_mesh(primitive[0], material, primitive[1])
+    shape = None
+    if ghost:
+        shape = _ghost_mesh_geometry(obj)
+    else:
+        lowered = mesh_object(obj)
+        if lowered is not None:
+            return lowered
+        warnings.warn(f"mesh file {obj.meshPath!r} of {obj.name!r} cannot be displayed; "
+                      "drawing a box instead", UserWarning, stacklevel=3)
+    if shape is None:
+        shape = mg.Box([float(x) for x in fallback_edges(obj.meshScale)])
+    return lowered_mesh(shape, material)
+
+
+def node_name(index: int, obj: pin.GeometryObject) -> str:
+    """A meshcat path component for geometry ``index`` (slashes would nest nodes)."""
+    return f"{index:02d}_{obj.name.replace('/', '_')}"
+
+
+# --- the scene ---------------------------------------------------------------------------------
+class RobotScene:
+    """A RobotModel's visual geometry as meshcat objects, with forward-kinematics placements.
+
+    Attributes:
+        robot: the RobotModel.
+        geometry: its visual GeometryModel (fallback boxes for unreadable meshes).
+        paths: meshcat path of each geometry object of the robot, in GeometryModel order.
+        ghost_paths: the same for the translucent reference copy.
+        size: largest distance of the arm from its base at home [m] (sets arrow lengths).
+    """
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.geometry = load_visual_geometry(robot)
+        self._data = robot.model.createData()
+        self._gdata = self.geometry.createData()
+        names = [node_name(i, o) for i, o in enumerate(self.geometry.geometryObjects)]
+        self.paths = [f"{ROBOT_PATH}/{n}" for n in names]
+        self.ghost_paths = [f"{GHOST_PATH}/{n}" for n in names]
+        self.size = self._size(robot.home())
+
+    def object_commands(self, *, ghost: bool = False) -> list[Command]:
+        """``set_object`` commands for the arm, or for its translucent ghost copy."""
+        paths = self.ghost_paths if ghost else self.paths
+        return [{"type": "set_object", "path": path, "object": geometry_object(o, ghost=ghost)}
+                for path, o in zip(paths, self.geometry.geometryObjects)]
+
+    def placements(self, q: Array) -> Array:
+        """World pose of every geometry at configuration q, shape (n_geometries, 4, 4) [m]."""
+        m, d = self.robot.model, self._data
+        pin.forwardKinematics(m, d, np.asarray(q, dtype=float))
+        pin.updateGeometryPlacements(m, d, self.geometry, self._gdata)
+        return np.array([p.homogeneous for p in self._gdata.oMg]).reshape(-1, 4, 4)
+
+    def frame_origins(self, q: Array) -> Array:
+        """World positions of every frame of the model at q, shape (n_frames, 3) [m]."""
+        m, d = self.robot.model, self._data
+        pin.framesForwardKinematics(m, d, np.asarray(q, dtype=float))
+        return np.array([f.translation for f in d.oMf])
+
+    def camera_commands(self) -> list[Command]:
+        """Centre the view on the arm (home posture) and put the camera where it sees it all.
+
+        The viewer's orbit controls always aim at the world origin, so the robot, the grid and
+        the axes are shifted together to bring the arm's centre there; the camera is put
+        CAMERA_DISTANCE radii away along CAMERA_DIRECTION.
+        """
+        pts = self._points(self.robot.home())
+        centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        radius = max(0.5 * MIN_SIZE, float(np.linalg.norm(pts - centre, axis=1).max()))
+        shift = np.eye(4)
+        shift[:3, 3] = -centre
+        offset = CAMERA_DISTANCE * radius * CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION)
+        # The camera sits in a y-up child frame rotated +90 deg about x: world (x, y, z) is
+        # (x, z, -y) there.
+        local = [float(offset[0]), float(offset[2]), float(-offset[1])]
+        return [set_transform(p, shift) for p in (SCENE_ROOT, "/Grid", "/Axes")] + \
+            [set_property(CAMERA_OBJECT_PATH, "position", local)]
+
+    def _points(self, q: Array) -> Array:
+        """Frame origins and geometry centres at q, shape (n, 3) [m]."""
+        return np.vstack([self.frame_origins(q), self.placements(q)[:, :3, 3]])
+
+    def _size(self, q: Array) -> float:
+        """Largest distance from the base of a frame or geometry at q, at least MIN_SIZE."""
+        return max(MIN_SIZE, float(np.linalg.norm(self._points(q), axis=1).max()))
