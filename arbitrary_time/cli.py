@@ -344,7 +344,7 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
         verdict = {True: "PASS", False: "FAIL", None: "run ends first"}[s["pass"]]
         bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
         print(f"  {key:6s} enters |.| < {s['band']:g} at {measured}{bound}")
-    print(f"  peak |tau| = {summary['peak_torque']:.4g} N m; saturated steps: "
+    print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
     print(f"results in {out}/ (result.npz, metadata.json, config.toml, summary.json)")
     if html:

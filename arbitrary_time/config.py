@@ -124,6 +124,23 @@ class SimulationConfig:
             set_(self, f"{name}_params", _frozen(getattr(self, f"{name}_params"),
                                                  f"{name}_params"))
         set_(self, "admittance_params", _frozen(self.admittance_params, "admittance_params"))
+        self._validate_blocks()
+
+    def _validate_blocks(self) -> None:
+        """Names exist in their registries and parameters are in range (robot-independent)."""
+        from .controllers import CONTROLLERS, AdmittanceParams
+        from .environments import ENVIRONMENTS
+        from .observers import OBSERVERS
+        from .references import REFERENCES
+
+        for name, registry in (("observer", OBSERVERS), ("controller", CONTROLLERS),
+                               ("environment", ENVIRONMENTS), ("reference", REFERENCES)):
+            key = getattr(self, name)
+            if key not in registry:
+                raise ConfigError(f"unknown {name} {key!r}; choose from "
+                                  f"{', '.join(registry)}", name)
+            registry[key].Params.from_mapping(getattr(self, f"{name}_params"))
+        AdmittanceParams.from_mapping(self.admittance_params)
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -226,7 +243,9 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
     try:
         return SimulationConfig.from_mapping(data, base=base)
     except ConfigError as exc:
-        raise type(exc)(exc.what, f"{path}: {exc.where}") from exc
+        exc.where = f"{path}: {exc.where}"
+        exc.args = (f"{exc.what} ({exc.where})",)
+        raise
 
 
 def _toml_value(v: Any) -> str:

@@ -23,6 +23,8 @@ def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
         still outside the band.
     """
     x = np.asarray(x, dtype=float)
+    if len(t) == 0:
+        return None
     norm = np.abs(x) if x.ndim == 1 else np.linalg.norm(x, axis=1)
     outside = np.nonzero(~(norm < band))[0]
     if outside.size == 0:
@@ -49,7 +51,7 @@ def designed_bounds(result: Any) -> dict[str, float]:
         bounds["e_vir"] = float(p["T_o1"] + p["T_o2"])
     ctrl = meta.get("controller", {})
     p = ctrl.get("params", {})
-    if ctrl.get("name") == "arbitrary_time" and "s_ec" in result:
+    if ctrl.get("name") == "arbitrary_time" and "s_ec" in result and len(result["s_ec"]):
         s0 = float(np.linalg.norm(result["s_ec"][0]))
         bounds["s_ec"] = settling_time_bound(s0, float(p["T_ec2"]), float(p["rho_ec2"]))
         bounds["e1"] = float(p["T_ec1"] + p["T_ec2"])
@@ -73,13 +75,13 @@ def summarize(result: Any, bands: dict[str, float] | None = None) -> dict[str, A
             continue
         measured = settling_time(t, result[key], band)
         bound = bounds.get(key)
-        if bound is None or (measured is None and t[-1] < bound):
+        if bound is None or (measured is None and (len(t) == 0 or t[-1] < bound)):
             ok = None  # no bound, or the run ends before the bound: nothing to judge
         else:
             ok = measured is not None and measured <= bound
         settling[key] = {"band": band, "measured_s": measured, "bound_s": bound, "pass": ok}
     tau = result["tau"]
-    peak = float(np.max(np.abs(tau))) if tau.size else math.nan
+    peak = float(np.max(np.abs(tau))) if tau.size else None
     force_err = None
     if "tau_ext_hat" in result and "tau_ext" in result and len(t):
         tail = t >= t[-1] / 2
