@@ -157,7 +157,8 @@ class ContactParams(Params):
 class EndEffectorContact(Environment):
     r"""Penalty contact at a frame; joint torque :math:`J^T f` (linear Jacobian, world axes).
 
-    plane: :math:`f = \max(0, k\,d - c\,\dot d)\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`;
+    plane: :math:`f = \max(0, k\,d + c\,\dot d)\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`
+    (:math:`\dot d = -\dot x\cdot n`, so the damping resists penetration);
     spring: :math:`f = -k(x - x_0) - c\,\dot x`.
     """
 

@@ -39,7 +39,17 @@ def phi_into(x: np.ndarray, T: float, rho: float, out: np.ndarray) -> None:
     s = 0.0
     for i in range(x.shape[0]):
         s += x[i] * x[i]
-    g = phi_gain(math.sqrt(s), T, rho)
+    norm = math.sqrt(s)
+    if not (1e-150 < norm < 1e150):  # x*x under/overflowed: rescale by max|x_i|
+        m = 0.0
+        for i in range(x.shape[0]):
+            m = max(m, abs(x[i]))
+        if 0.0 < m < math.inf:
+            s = 0.0
+            for i in range(x.shape[0]):
+                s += (x[i] / m) * (x[i] / m)
+            norm = min(m * math.sqrt(s), 1.7976931348623157e308)  # finite: keeps g > 0
+    g = phi_gain(norm, T, rho)
     for i in range(x.shape[0]):
         out[i] = g * x[i]
 

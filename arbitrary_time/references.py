@@ -46,6 +46,9 @@ class Reference(abc.ABC):
         q = np.array([pin.integrate(m, q0, th) for th in theta])
         return q, dtheta, ddtheta
 
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
+
     def _per_joint(self, values: tuple, name: str) -> np.ndarray:
         n = self.model.nv
         if len(values) == 1:

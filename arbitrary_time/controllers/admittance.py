@@ -83,6 +83,9 @@ class AdmittanceModel:
             raise ParameterError(name, list(values), f"1 or {n} values", "admittance")
         return np.array(values, dtype=float)
 
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r}, h={self.h}, enabled={self.enabled})"
+
     def reset(self) -> None:
         """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (SPEC A11)."""
         self.signals.data[:] = 0.0

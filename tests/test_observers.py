@@ -1,0 +1,164 @@
+"""Force observers: convergence against a known torque, the momentum baseline, standalone use."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from arbitrary_time.config import SimulationConfig
+from arbitrary_time.metrics import settling_time
+from arbitrary_time.observers import OBSERVERS, make_observer
+from arbitrary_time.simulation import build_simulator, simulate
+
+TAU = (2.0, -1.0)  # [N m] the prescribed external torque
+
+# Perfect model, constant external torque, the arm held at q = 0 by computed-torque PD (the
+# sinusoid of amplitude 0 is the constant posture q_d = home = 0).
+HOLD = SimulationConfig(
+    robot="twolink", reference="sinusoid", reference_params={"amplitude": [0.0]},
+    controller="computed_torque", environment="torque", environment_params={"torque": TAU},
+    q0=(0.0, 0.0), duration=2.0, record_every=1,
+)
+
+_RUNS: dict = {}
+
+
+def hold_run(source: str, h: float):
+    """The HOLD run with the arbitrary-time observer's p-dot ``source`` at period h (cached)."""
+    key = (source, h)
+    if key not in _RUNS:
+        _RUNS[key] = simulate(HOLD, control_period=h, observer_params={"rate_source": source})
+    return _RUNS[key]
+
+
+def force_error(r) -> np.ndarray:
+    return np.linalg.norm(r["tau_ext_hat"] - r["tau_ext"], axis=1)
+
+
+@pytest.mark.parametrize("source", ["backward_difference", "oracle", "sliding_mode"])
+def test_arbitrary_time_observer_converges_to_step_scaled_band(source):
+    """|tau_hat - tau_ext| is inside a band proportional to h before To1 + To2 = 2 s.
+
+    Band: once s_o slides, v_F = tau_hat moves by alpha_o h sign(s_o) per period (plus the
+    Phi_2 term, small near s_o = 0), so |s_o| chatters at a few alpha_o h; we allow
+    4 h max(alpha_o) over the tail (measured ~0.7-1.3 alpha_o h). The sliding-mode source adds
+    the O(L h) sampling error of Levant's differentiator (L = 100 N m/s; measured ~0.25 L h),
+    so for it the band is L h + 4 h alpha_o. The bands are checked at h = 1e-4 and 2e-4, and
+    halving h must shrink the error: by 0.6 for the exact-rate sources (measured 0.25), by
+    0.75 for the sliding-mode one (first order: 0.57 measured).
+    """
+    L = 100.0  # default differentiator_gain [N m/s]
+    tails = {}
+    for h in (1e-4, 2e-4):
+        r = hold_run(source, h)
+        err, t = force_error(r), r.t
+        tail = (t >= 1.9) & (t < 2.0)
+        alpha = float(r["alpha_o"][t >= 1.5].max())
+        band = 4.0 * h * alpha + (L * h if source == "sliding_mode" else 0.0)
+        assert 0.5 < alpha < 3.0  # the adaptation settles near |u_bar|/a_o + eps_o = 0.65+
+        assert err[tail].max() < band, (h, err[tail].max(), band)
+        entered = settling_time(t, err, band)
+        assert entered is not None and entered < 2.0, entered
+        tails[h] = err[tail].max()
+    ratio = tails[1e-4] / tails[2e-4]
+    assert ratio < (0.75 if source == "sliding_mode" else 0.6), tails
+    # And in absolute terms, at the paper's h = 1e-4 (the brief's 1e-2 N m is 20x looser).
+    assert tails[1e-4] < (5e-3 if source == "sliding_mode" else 5e-4)
+
+
+def test_backward_difference_tracks_oracle():
+    """The default source sees the same residual as the oracle when the arm barely moves."""
+    a, b = hold_run("backward_difference", 1e-4), hold_run("oracle", 1e-4)
+    # They differ by h/2 * d/dt(C^T q' - G) over a period, which is tiny at rest.
+    np.testing.assert_allclose(a["tau_ext_hat"], b["tau_ext_hat"], atol=1e-6)
+
+
+@pytest.mark.parametrize("gain", [20.0, 50.0])
+def test_momentum_observer_time_constant(gain):
+    """The momentum observer follows r' = K (tau_ext - r): 1 - 1/e of a step at t0 + 1/K.
+
+    5 % tolerance (the brief's): the discrete update lags by about one period h = 1e-4 s,
+    which is 0.5 % of 1/K = 20 ms at K = 50 (measured -0.3 %).
+    """
+    t0 = 0.05
+    r = simulate(HOLD, observer="momentum", observer_params={"gain": gain},
+                 environment_params={"torque": TAU, "profile": "step", "t0": t0},
+                 duration=t0 + 5.0 / gain)
+    t, hat = r.t, r["tau_ext_hat"]
+    assert np.abs(hat[t < t0]).max() < 1e-12  # nothing before the step
+    target = 1.0 - math.exp(-1.0)
+    for j, tau_j in enumerate(TAU):
+        frac = hat[:, j] / tau_j
+        k = int(np.argmax(frac >= target))
+        tc = t[k - 1] + (t[k] - t[k - 1]) * (target - frac[k - 1]) / (frac[k] - frac[k - 1])
+        assert tc - t0 == pytest.approx(1.0 / gain, rel=0.05)
+        # after 5 time constants: 1 - e^-5 = 0.9933 of the step (0.1 % slack)
+        assert frac[-1] == pytest.approx(1.0 - math.exp(-5.0), abs=1e-3)
+
+
+@pytest.mark.parametrize("observer,params", [
+    ("arbitrary_time", {}),
+    ("arbitrary_time", {"rate_source": "sliding_mode"}),
+    ("arbitrary_time", {"rate_source": "oracle"}),
+    ("arbitrary_time", {"per_joint_gain": True}),
+    ("momentum", {}),
+])
+def test_standalone_observer_reproduces_simulator(twolink, observer, params):
+    """Fed the recorded q, dq and the torque of the previous period, a fresh observer outside
+    the simulator gives the simulator's tau_ext_hat bit for bit (same model calls, same order).
+    """
+    cfg = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4, math.pi / 4),
+                           environment_params={"qe": [0, 0]}, duration=0.3, record_every=1,
+                           observer=observer, observer_params=params)
+    r = simulate(cfg, model=twolink)
+    obs = make_observer(observer, twolink, cfg.control_period, params)
+    q, dq, tau, tau_ext = r["q"], r["dq"], r["tau"], r["tau_ext"]
+    obs.reset(q[0], dq[0])
+    hat = np.empty_like(r["tau_ext_hat"])
+    hat[0] = obs.tau_ext_hat
+    for k in range(1, len(q)):
+        truth = tau_ext[k] if obs.reads_true_torque else None
+        hat[k] = obs.update(q[k], dq[k], tau[k - 1], tau_ext_true=truth)
+    assert np.array_equal(hat, r["tau_ext_hat"])
+
+
+def test_oracle_flag_and_truth_only_to_oracle(twolink):
+    """Only the oracle reads the true torque; the simulator passes it to nothing else and
+    labels runs that used it."""
+    assert all(not cls.reads_true_torque for cls in OBSERVERS.values())
+    cases = [("arbitrary_time", {"rate_source": "oracle"}, True),
+             ("arbitrary_time", {"rate_source": "backward_difference"}, False),
+             ("arbitrary_time", {"rate_source": "sliding_mode"}, False),
+             ("momentum", {}, False), ("none", {}, False)]
+    for name, params, oracle in cases:
+        obs = make_observer(name, twolink, 1e-4, params)
+        assert obs.reads_true_torque is oracle
+        cfg = SimulationConfig(robot="twolink", duration=0.01, observer=name,
+                               observer_params=params)
+        sim = build_simulator(cfg, model=twolink)
+        seen = []
+        original = sim.observer.update
+
+        def spy(q, dq, tau_prev, terms=None, tau_ext_true=None, _orig=original, _seen=seen):
+            _seen.append(tau_ext_true is not None)
+            return _orig(q, dq, tau_prev, terms, tau_ext_true)
+
+        sim.observer.update = spy
+        r = sim.run()
+        assert seen and all(s is oracle for s in seen), (name, params)
+        assert r.metadata["observer"]["oracle"] is oracle
+        assert r.metadata["observer"]["params"] == obs.params.to_dict()
+
+
+def test_oracle_without_truth_refuses(twolink):
+    obs = make_observer("arbitrary_time", twolink, 1e-4, {"rate_source": "oracle"})
+    obs.reset(np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="true external torque"):
+        obs.update(np.zeros(2), np.zeros(2), np.zeros(2))
+
+
+def test_no_observer_is_zero():
+    r = simulate(HOLD, observer="none", duration=0.05)
+    assert np.array_equal(r["tau_ext_hat"], np.zeros_like(r["tau_ext_hat"]))
