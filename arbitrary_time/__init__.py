@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .config import SimulationConfig, load_config_file
 from .exceptions import (
     ArbitraryTimeError,
     ConfigError,
@@ -17,7 +18,6 @@ from .exceptions import (
     URDFValidationError,
 )
 from .model import DynamicsTerms, RobotModel, load_robot
-from .config import SimulationConfig, load_config_file
 from .results import SimulationResult
 from .simulation import Fault, simulate
 

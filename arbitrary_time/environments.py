@@ -1,4 +1,4 @@
-r"""Environments: the true external torque :math:`\tau_{ext}(t, q, \dot q)` that only the plant sees.
+r"""Environments: the true external torque :math:`\tau_{ext}(t, q, \dot q)`, seen by the plant only.
 
 Each environment writes its joint torque [N m] and keeps the last contact force in ``signals``
 so the simulator logs it next to the estimate.
@@ -7,25 +7,17 @@ so the simulator logs it next to the estimate.
 from __future__ import annotations
 
 import abc
-from typing import Any, ClassVar, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from .exceptions import ConfigError, ParameterError
+from .block import Block, lookup
+from .exceptions import ParameterError
 from .model import RobotModel
-from .parameters import Params, param
+from .parameters import Params, param, per_joint
 from .signals import Signals
-
-
-def _per_joint(values: tuple, name: str, n: int, owner: str) -> np.ndarray:
-    if len(values) == 1:
-        return np.full(n, values[0])
-    if len(values) != n:
-        raise ParameterError(name, list(values), f"1 or {n} values", owner)
-    return np.array(values, dtype=float)
-
 
 ENV_NONE = 0
 ENV_JOINT_SPRING = 1
@@ -50,7 +42,7 @@ def env_kernel_torque(kind, t, q, a, b, c, out) -> None:
             out[i] = 0.0
 
 
-class Environment(abc.ABC):
+class Environment(Block, abc.ABC):
     """Base class; subclasses implement :meth:`torque`.
 
     Environments that need no Pinocchio call also expose ``kernel = (kind, a, b, c)`` for
@@ -59,14 +51,8 @@ class Environment(abc.ABC):
 
     kernel: tuple | None = None
 
-    name: ClassVar[str] = ""
-    description: ClassVar[str] = ""
-    Params: ClassVar[type[Params]] = Params
-
     def __init__(self, model: RobotModel, params: Params | Mapping[str, Any] | None = None) -> None:
-        self.model = model
-        self.nv = model.nv
-        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        super().__init__(model, params)
         self.signals = Signals(self.signal_spec())
 
     def signal_spec(self) -> list[tuple[str, int, bool]]:
@@ -76,9 +62,6 @@ class Environment(abc.ABC):
     @abc.abstractmethod
     def torque(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> None:
         """Write the external joint torque at (t, q, q̇) into ``out`` [N m]."""
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.params!r})"
 
 
 class NoContactParams(Params):
@@ -112,7 +95,10 @@ class JointSpringParams(Params):
 
 
 class JointSpring(Environment):
-    r""":math:`\tau_{ext,i} = k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0 (sign as printed)."""
+    r""":math:`\tau_{ext,i} = k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0.
+
+    The sign is the paper's, as printed (SPEC §5): the spring pushes away from qe.
+    """
 
     name = "joint_spring"
     description = "the paper's one-sided joint spring ke (q - qe) for q >= qe"
@@ -120,7 +106,7 @@ class JointSpring(Environment):
 
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
-        self.ke = _per_joint(self.params.ke, "ke", self.nv, self.Params.owner)
+        self.ke = per_joint(self.params.ke, "ke", self.nv, self.Params.owner)
         qe = self.params.qe
         if not qe:
             self.qe = model.home()
@@ -226,7 +212,7 @@ class PrescribedTorque(Environment):
 
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
-        self.value = _per_joint(self.params.torque, "torque", self.nv, self.Params.owner)
+        self.value = per_joint(self.params.torque, "torque", self.nv, self.Params.owner)
         p = self.params
         profile = ("constant", "step", "impulse").index(p.profile)
         self.kernel = (ENV_PRESCRIBED, self.value, self.value,
@@ -244,9 +230,4 @@ ENVIRONMENTS: dict[str, type[Environment]] = {
 def make_environment(name: str, model: RobotModel,
                      params: Mapping[str, Any] | None = None) -> Environment:
     """Build a registered environment; unknown names list the registered ones."""
-    try:
-        cls = ENVIRONMENTS[name]
-    except KeyError:
-        raise ConfigError(f"unknown environment {name!r}; choose from "
-                          f"{', '.join(ENVIRONMENTS)}", "environment") from None
-    return cls(model, params)
+    return lookup(ENVIRONMENTS, name, "environment")(model, params)

@@ -17,7 +17,7 @@ TINY = 1e-300
 
 @njit(cache=True)
 def phi_gain(norm: float, T: float, rho: float) -> float:
-    r"""Scalar factor :math:`g` of :math:`\Phi(x) = g\,x`: :math:`e^{n^\rho}/(T\rho n^\rho)`, n = ‖x‖.
+    r"""Scalar factor g of :math:`\Phi(x) = g\,x`: :math:`e^{n^\rho}/(T\rho n^\rho)`, n = ‖x‖.
 
     Returns 0 at the origin (where :math:`\Phi(0) = 0`), with unit [1/s].
     """
@@ -64,7 +64,10 @@ def phi(x: np.ndarray, T: float, rho: float) -> np.ndarray:
 
 @njit(cache=True)
 def f_scalar(e: float, T: float, rho: float) -> float:
-    r"""Scalar arbitrary-time function :math:`f(e) = e^{|e|^\rho} |e|^{1-\rho} \mathrm{sign}(e)/(T\rho)`."""
+    r"""Scalar arbitrary-time function.
+
+    :math:`f(e) = e^{|e|^\rho} |e|^{1-\rho} \mathrm{sign}(e)/(T\rho)`, used per joint in Φe1.
+    """
     a = abs(e)
     if a < TINY:
         return 0.0
@@ -74,7 +77,10 @@ def f_scalar(e: float, T: float, rho: float) -> float:
 
 @njit(cache=True)
 def f_scalar_prime(e: float, T: float, rho: float) -> float:
-    r""":math:`f'(e) = e^{|e|^\rho}(\rho + (1-\rho)|e|^{-\rho})/(T\rho)`; singular at 0 (returns inf)."""
+    r"""Slope :math:`f'(e) = e^{|e|^\rho}(\rho + (1-\rho)|e|^{-\rho})/(T\rho)`.
+
+    Singular at 0 (returns inf): the reason for Φe1's polynomial band.
+    """
     a = abs(e)
     if a < TINY:
         return math.inf
@@ -162,7 +168,7 @@ def predefined_phi(x: np.ndarray, T: float, eta: float) -> np.ndarray:
 
 
 def settling_time_bound(v0: float, T: float, rho: float) -> float:
-    r"""Lemma 1's bound :math:`T(x_0) \le T(1 - e^{-V_0^\rho})` [s] for :math:`\dot x = -\Phi(x)`."""
+    r"""Lemma 1's bound :math:`T(x_0) \le T(1 - e^{-V_0^\rho})` [s] for ẋ = −Φ(x; T, ρ)."""
     return float(T * -math.expm1(-(float(v0) ** rho)))
 
 

@@ -184,7 +184,7 @@ class RobotModel:
             pin.computeGeneralizedGravity(m, d, q)
 
     def forward_dynamics(self, q: Array, v: Array, tau: Array) -> Array:
-        r""":math:`\ddot q = M^{-1}(\tau - C\dot q - G)` by the articulated-body algorithm [rad/s^2]."""
+        r""":math:`\ddot q = M^{-1}(\tau - C\dot q - G)` by ABA [rad/s^2]."""
         return pin.aba(self.model, self.data, q, v, tau)
 
     def inverse_dynamics(self, q: Array, v: Array, a: Array) -> Array:

@@ -6,6 +6,8 @@ import dataclasses
 import math
 from typing import Any, ClassVar, Mapping
 
+import numpy as np
+
 from .exceptions import ConfigError, ParameterError
 
 _RANGES = {
@@ -24,6 +26,19 @@ def param(default: Any, check: str = "any", unit: str = "", doc: str = "",
     if isinstance(default, (list, tuple)):
         return dataclasses.field(default=tuple(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
+
+
+def per_joint(values: tuple, name: str, n: int, owner: str) -> np.ndarray:
+    """A per-joint vector from 1 value (broadcast) or n values.
+
+    Raises:
+        ParameterError: any other count.
+    """
+    if len(values) == 1:
+        return np.full(n, float(values[0]))
+    if len(values) != n:
+        raise ParameterError(name, list(values), f"1 or {n} values", owner)
+    return np.array(values, dtype=float)
 
 
 def _check_number(owner: str, name: str, value: Any, check: str) -> float:

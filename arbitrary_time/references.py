@@ -10,26 +10,19 @@ from __future__ import annotations
 import abc
 import csv
 from pathlib import Path
-from typing import Any, ClassVar, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ConfigError, ParameterError
+from .block import Block, lookup
+from .exceptions import ConfigError
 from .model import RobotModel
-from .parameters import Params, param
+from .parameters import Params, param, per_joint
 
 
-class Reference(abc.ABC):
+class Reference(Block, abc.ABC):
     """Base class: subclasses give θ_d, θ̇_d, θ̈_d at an array of times."""
-
-    name: ClassVar[str] = ""
-    description: ClassVar[str] = ""
-    Params: ClassVar[type[Params]] = Params
-
-    def __init__(self, model: RobotModel, params: Params | Mapping[str, Any] | None = None) -> None:
-        self.model = model
-        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
 
     @abc.abstractmethod
     def joint_coordinates(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -46,16 +39,8 @@ class Reference(abc.ABC):
         q = np.array([pin.integrate(m, q0, th) for th in theta])
         return q, dtheta, ddtheta
 
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.params!r})"
-
     def _per_joint(self, values: tuple, name: str) -> np.ndarray:
-        n = self.model.nv
-        if len(values) == 1:
-            return np.full(n, values[0])
-        if len(values) != n:
-            raise ParameterError(name, list(values), f"1 or {n} values", self.Params.owner)
-        return np.array(values, dtype=float)
+        return per_joint(values, name, self.model.nv, self.Params.owner)
 
 
 class SinusoidParams(Params):
@@ -190,9 +175,4 @@ REFERENCES: dict[str, type[Reference]] = {
 def make_reference(name: str, model: RobotModel,
                    params: Mapping[str, Any] | None = None) -> Reference:
     """Build a registered reference; unknown names list the registered ones."""
-    try:
-        cls = REFERENCES[name]
-    except KeyError:
-        raise ConfigError(f"unknown reference {name!r}; choose from {', '.join(REFERENCES)}",
-                          "reference") from None
-    return cls(model, params)
+    return lookup(REFERENCES, name, "reference")(model, params)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..exceptions import ConfigError
+from ..block import lookup
 from ..model import RobotModel
 from .admittance import AdmittanceModel, AdmittanceParams
 from .arbitrary_time_smc import ArbitraryTimeSMC, ArbitraryTimeSMCParams
@@ -24,12 +24,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
 def make_controller(name: str, model: RobotModel, control_period: float,
                     params: Mapping[str, Any] | None = None) -> Controller:
     """Build a registered controller; unknown names list the registered ones."""
-    try:
-        cls = CONTROLLERS[name]
-    except KeyError:
-        raise ConfigError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}",
-                          "controller") from None
-    return cls(model, control_period, params)
+    return lookup(CONTROLLERS, name, "controller")(model, control_period, params)
 
 
 __all__ = ["CONTROLLERS", "AdmittanceModel", "AdmittanceParams", "ArbitraryTimeSMC",

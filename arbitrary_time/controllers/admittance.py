@@ -8,15 +8,15 @@ integrated in :math:`z = q_r \ominus q_d` by explicit Euler at the control perio
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..exceptions import ParameterError
+from ..block import PeriodicBlock
 from ..model import RobotModel
-from ..parameters import Params, param
+from ..parameters import Params, param, per_joint
 from ..signals import Signals
 
 
@@ -45,24 +45,23 @@ class AdmittanceParams(Params):
     Kd: tuple = param((100.0,), "nonneg", "N m/rad", "desired stiffness (diagonal)")
 
 
-class AdmittanceModel:
+class AdmittanceModel(PeriodicBlock):
     """Eq. (2) driven by the estimate; with ``enabled=False`` it passes q_d through.
 
     Attributes:
         signals: z, ż and the outputs q_r (nq), dq_r, ddq_r (nv).
     """
 
-    name: ClassVar[str] = "admittance"
+    name = "admittance"
+    description = "admittance model of Eq. (2) driven by the force estimate"
+    Params = AdmittanceParams
 
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None, enabled: bool = True) -> None:
-        self.model = model
-        self.h = float(control_period)
+        super().__init__(model, control_period, params)
         self.enabled = enabled
-        self.params = params if isinstance(params, Params) else \
-            AdmittanceParams.from_mapping(params)
         n = model.nv
-        self._diag = tuple(self._diagonal(getattr(self.params, k), k, n)
+        self._diag = tuple(per_joint(getattr(self.params, k), k, n, AdmittanceParams.owner)
                            for k in ("Md", "Cd", "Kd"))
         if not enabled:
             self._diag = (np.ones(n), np.zeros(n), np.zeros(n))
@@ -74,14 +73,6 @@ class AdmittanceModel:
         self._bounds = self.signals.bounds(("q_r", "dq_r", "ddq_r", "z", "dz", "Md", "Cd", "Kd"))
         self._zero = np.zeros(n)
         self.reset()
-
-    @staticmethod
-    def _diagonal(values: tuple, name: str, n: int) -> np.ndarray:
-        if len(values) == 1:
-            return np.full(n, values[0])
-        if len(values) != n:
-            raise ParameterError(name, list(values), f"1 or {n} values", "admittance")
-        return np.array(values, dtype=float)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r}, h={self.h}, enabled={self.enabled})"

@@ -11,7 +11,6 @@ singularity-avoiding :math:`\Phi_{e1}` and :math:`d\Phi_{e1}/dt = \Phi_{e1}'(e_1
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from ..functions import phi_e1_into, phi_into, singularity_coefficients

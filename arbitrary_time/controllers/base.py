@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..exceptions import ParameterError
+from ..block import PeriodicBlock
 from ..model import DynamicsTerms, RobotModel
 from ..parameters import Params
 from ..signals import Signals
@@ -34,7 +34,7 @@ def inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau) -> None:
         tau[i] = s
 
 
-class Controller:
+class Controller(PeriodicBlock):
     r"""Tracks the (reshaped) reference :math:`q_r, \dot q_r, \ddot q_r`.
 
     A law subclasses this and calls :meth:`_compile` with its compiled step, its own signals
@@ -44,20 +44,9 @@ class Controller:
         signals: the block's state and diagnostics in one buffer; ``tau`` is the output.
     """
 
-    name: ClassVar[str] = ""
-    description: ClassVar[str] = ""
-    Params: ClassVar[type[Params]] = Params
-
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None) -> None:
-        if not (isinstance(control_period, (int, float)) and control_period > 0
-                and np.isfinite(control_period)):
-            raise ParameterError("control_period", control_period, "a finite number > 0 [s]",
-                                 self.name)
-        self.model = model
-        self.nv = model.nv
-        self.h = float(control_period)
-        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        super().__init__(model, control_period, params)
         n = self.nv
         self.signals = Signals([("tau", n, False), ("e1", n, True), ("e2", n, False),
                                 ("acc", n, False), *self.signal_spec()])
@@ -103,6 +92,3 @@ class Controller:
         self._kernel = kernel
         self._bounds = self.signals.bounds(("tau", "e1", "e2", "acc", *law_signals))
         self._consts = np.array(consts, dtype=float)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.params!r}, h={self.h})"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..exceptions import ConfigError
+from ..block import lookup
 from ..model import RobotModel
 from .arbitrary_time import ArbitraryTimeObserver, ArbitraryTimeParams
 from .base import Observer
@@ -19,12 +19,7 @@ OBSERVERS: dict[str, type[Observer]] = {
 def make_observer(name: str, model: RobotModel, control_period: float,
                   params: Mapping[str, Any] | None = None) -> Observer:
     """Build a registered observer; unknown names list the registered ones."""
-    try:
-        cls = OBSERVERS[name]
-    except KeyError:
-        raise ConfigError(f"unknown observer {name!r}; choose from {', '.join(OBSERVERS)}",
-                          "observer") from None
-    return cls(model, control_period, params)
+    return lookup(OBSERVERS, name, "observer")(model, control_period, params)
 
 
 __all__ = ["OBSERVERS", "RATE_SOURCES", "ArbitraryTimeObserver", "ArbitraryTimeParams",

@@ -7,13 +7,13 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..block import PeriodicBlock
 from ..model import DynamicsTerms, RobotModel
 from ..parameters import Params
 from ..signals import Signals
 
 
-class Observer(abc.ABC):
+class Observer(PeriodicBlock, abc.ABC):
     r"""Estimates :math:`\hat\tau_{ext}` once per control period h from measured q, q̇ and the torque
     applied over the previous period.
 
@@ -30,21 +30,11 @@ class Observer(abc.ABC):
         tau_ext_hat: the current estimate, shape (nv,) [N m] (a view into ``signals``).
     """
 
-    name: ClassVar[str] = ""
-    description: ClassVar[str] = ""
-    Params: ClassVar[type[Params]] = Params
     reads_true_torque: ClassVar[bool] = False
 
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None) -> None:
-        if not (isinstance(control_period, (int, float)) and control_period > 0
-                and np.isfinite(control_period)):
-            raise ParameterError("control_period", control_period, "a finite number > 0 [s]",
-                                 self.name)
-        self.model = model
-        self.nv = model.nv
-        self.h = float(control_period)
-        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+        super().__init__(model, control_period, params)
         self.signals = Signals([("tau_ext_hat", self.nv, True), *self.signal_spec()])
         self.tau_ext_hat = self.signals["tau_ext_hat"]
 
@@ -85,6 +75,3 @@ class Observer(abc.ABC):
     def _update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
                 terms: DynamicsTerms, tau_ext_true: np.ndarray | None) -> None:
         """Advance the state and write ``tau_ext_hat``."""
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.params!r}, h={self.h})"

@@ -9,7 +9,6 @@ constant 1/K.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from ..parameters import Params, param

@@ -1,0 +1,58 @@
+"""Base of every registered, parameterized part (observers, controllers, environments, ...)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar, Mapping, TypeVar
+
+from .exceptions import ConfigError, ParameterError
+from .model import RobotModel
+from .parameters import Params
+
+T = TypeVar("T")
+
+
+class Block:
+    """A part built for one robot from validated, frozen parameters.
+
+    Attributes:
+        name: registry key; description: one line for ``atc-sim list``.
+        Params: the parameter class (defaults, units, ranges).
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    Params: ClassVar[type[Params]] = Params
+
+    def __init__(self, model: RobotModel, params: Params | Mapping[str, Any] | None = None) -> None:
+        self.model = model
+        self.nv = model.nv
+        self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
+
+
+class PeriodicBlock(Block):
+    """A discrete-time block run once per control period h [s]."""
+
+    def __init__(self, model: RobotModel, control_period: float,
+                 params: Params | Mapping[str, Any] | None = None) -> None:
+        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) \
+                or not math.isfinite(control_period) or control_period <= 0:
+            raise ParameterError("control_period", control_period, "a finite number > 0 [s]",
+                                 self.name)
+        self.h = float(control_period)
+        super().__init__(model, params)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r}, h={self.h})"
+
+
+def lookup(registry: Mapping[str, T], name: str, kind: str) -> T:
+    """``registry[name]``, or a ConfigError that lists the registered names."""
+    try:
+        return registry[name]
+    except KeyError:
+        raise ConfigError(f"unknown {kind} {name!r}; choose from {', '.join(registry)}",
+                          kind) from None
