@@ -1,0 +1,228 @@
+"""The runs behind every figure and claim of the paper reproduction, and their parallel execution.
+
+Each run is a :class:`Job` (a name and a :class:`~arbitrary_time.config.SimulationConfig`).
+:func:`run_jobs` spreads the jobs over worker processes
+(:class:`concurrent.futures.ProcessPoolExecutor`; ``fork`` where available, so a caller's
+script needs no ``__main__`` guard, else ``spawn``). Each worker calls
+:func:`~arbitrary_time.simulation.simulate` and sends back the recorded arrays as a
+:class:`RunOutput`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+from ..config import SimulationConfig
+from ..controllers import CONTROLLERS
+from ..exceptions import SimulationDiverged
+from ..model import load_robot
+from ..results import SimulationResult
+from ..simulation import simulate
+
+Progress = Callable[[str, float], None]
+
+PAPER_Q0 = (3 * np.pi / 4, np.pi / 4)  # [rad], Section IV of the paper
+SWEEP_SEED = 2022
+RHO_VALUES = (1 / 7, 1 / 5, 1 / 3, 1 / 2)  # Fig. 4
+FAST_T_EC = 0.5  # [s], Fig. 3 (b, d)
+MOMENTUM_GAIN = 50.0  # [1/s], classical observer for the comparison figure
+SMALL_OFFSET = 0.05  # [rad] panda joint-spring sensitivity run (default offset: the config's)
+ROBOT_RUNS: tuple[tuple[str, str, float | None], ...] = (
+    ("panda", "joint_spring", None), ("panda", "joint_spring", SMALL_OFFSET),
+    ("panda", "contact", None), ("ur5", "joint_spring", None), ("ur5", "contact", None),
+)  # (robot, environment, initial offset [rad] or None for the config default)
+SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat")
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Horizons and sample counts of one reproduction.
+
+    Attributes:
+        quick: the shortened variant (for tests).
+        twolink_duration: horizon of the 2-link figure runs [s].
+        sweep_samples: number of random initial configurations.
+        sweep_duration: horizon of each sweep run [s] (just above T_ec1 + T_ec2).
+        robot_duration: horizon of the panda / ur5 runs [s].
+        scalar_duration: horizon of the scalar test of Fig. 5 (a, b) [s].
+        sweep_seed: seed of the generator that draws the sweep's q(0).
+    """
+
+    quick: bool
+    twolink_duration: float
+    sweep_samples: int
+    sweep_duration: float
+    robot_duration: float
+    scalar_duration: float
+    sweep_seed: int = SWEEP_SEED
+
+    @classmethod
+    def make(cls, quick: bool) -> "Plan":
+        """The full reproduction, or its quick variant (3 s runs, a 5-sample sweep)."""
+        if quick:
+            return cls(True, twolink_duration=3.0, sweep_samples=5, sweep_duration=3.5,
+                       robot_duration=3.0, scalar_duration=1.0)
+        return cls(False, twolink_duration=10.0, sweep_samples=50, sweep_duration=3.5,
+                   robot_duration=5.0, scalar_duration=2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One simulation to run.
+
+    Attributes:
+        name: unique key of the run.
+        config: its configuration.
+        keep: the arrays to send back; () keeps all of them.
+    """
+
+    name: str
+    config: SimulationConfig
+    keep: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOutput:
+    """What a worker sends back: the recorded arrays, the metadata and how the run ended."""
+
+    name: str
+    arrays: Mapping[str, np.ndarray]
+    metadata: Mapping[str, Any]
+    status: str
+    wall_time_s: float
+
+    def result(self) -> SimulationResult:
+        """The run as a :class:`SimulationResult`."""
+        return SimulationResult(dict(self.arrays), dict(self.metadata), status=self.status)
+
+
+def paper_config(duration: float) -> SimulationConfig:
+    """The paper's 2-link experiment (Section IV): q(0) = (3π/4, π/4), qe = 0, paper reference."""
+    return SimulationConfig(robot="twolink", reference="paper", q0=PAPER_Q0, duration=duration,
+                            environment="joint_spring", environment_params={"qe": [0.0, 0.0]})
+
+
+def twolink_jobs(plan: Plan) -> list[Job]:
+    """The runs of Figs. 2-5, the momentum-observer comparison and the oracle ablation."""
+    base = paper_config(plan.twolink_duration)
+    jobs = [Job("base", base),
+            Job("fast_tec", base.replace(controller_params={"T_ec1": FAST_T_EC,
+                                                            "T_ec2": FAST_T_EC})),
+            Job("predefined_time", base.replace(controller="predefined_time")),
+            Job("momentum", base.replace(observer="momentum",
+                                         observer_params={"gain": MOMENTUM_GAIN})),
+            Job("oracle", base.replace(observer_params={"rate_source": "oracle"}))]
+    jobs += [Job(rho_job_name(rho), base.replace(controller_params={"rho_ec1": rho,
+                                                                    "rho_ec2": rho}))
+             for rho in RHO_VALUES if not np.isclose(rho, base_rho(base))]
+    return jobs
+
+
+def base_rho(config: SimulationConfig) -> float:
+    """ρ_ec1 of a configuration (the controller's default when not set)."""
+    params = CONTROLLERS[config.controller].Params.from_mapping(config.controller_params)
+    return float(params.rho_ec1)
+
+
+def rho_job_name(rho: float) -> str:
+    """Name of the Fig. 4 run with ρ_ec1 = ρ_ec2 = rho (e.g. ``rho_1/7``)."""
+    return f"rho_1/{round(1 / rho)}"
+
+
+def sweep_initial_conditions(plan: Plan) -> np.ndarray:
+    """q(0) drawn uniformly within the 2-link joint ranges, shape (samples, nq) [rad]."""
+    model = load_robot("twolink")
+    rng = np.random.default_rng(plan.sweep_seed)
+    return np.array([model.random_configuration(rng) for _ in range(plan.sweep_samples)])
+
+
+def sweep_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
+    """The paper experiment from each sweep q(0), keeping only the arrays the sweep measures."""
+    base = paper_config(plan.sweep_duration)
+    return [Job(sweep_job_name(i), base.replace(q0=tuple(float(x) for x in q0)), SWEEP_KEYS)
+            for i, q0 in enumerate(q0s)]
+
+
+def sweep_job_name(index: int) -> str:
+    """Name of the sweep run number ``index``."""
+    return f"sweep_{index:03d}"
+
+
+def robot_jobs(plan: Plan) -> list[Job]:
+    """Panda and UR5 with the joint spring and with an end-effector plane contact."""
+    jobs = []
+    for robot, env, offset in ROBOT_RUNS:
+        config = SimulationConfig(robot=robot, reference="sinusoid", environment=env,
+                                  duration=plan.robot_duration)
+        if offset is not None:
+            config = config.replace(initial_offset=offset)
+        jobs.append(Job(robot_job_name(robot, env, offset), config))
+    return jobs
+
+
+def robot_job_name(robot: str, environment: str, offset: float | None = None) -> str:
+    """Name of the run of ``robot`` in ``environment`` (with a non-default initial offset)."""
+    name = f"{robot}_{environment}"
+    return name if offset is None else f"{name}_offset{offset:g}"
+
+
+def all_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
+    """Every simulation of the reproduction, the most expensive first (for load balance)."""
+    robots = robot_jobs(plan)
+    contact = [j for j in robots if j.config.environment == "contact"]
+    spring = [j for j in robots if j.config.environment != "contact"]
+    return contact + twolink_jobs(plan) + spring + sweep_jobs(plan, q0s)
+
+
+def run_job(job: Job) -> RunOutput:
+    """Run one job (in a worker process); a diverged run returns the steps before it."""
+    start = time.perf_counter()
+    try:
+        result = simulate(job.config)
+    except SimulationDiverged as exc:
+        result = exc.result
+    keys = job.keep or tuple(result.keys())
+    arrays = {k: np.array(result[k]) for k in keys if k in result}
+    return RunOutput(job.name, arrays, result.metadata, result.status,
+                     time.perf_counter() - start)
+
+
+def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = None,
+             done_weight: float = 1.0) -> dict[str, RunOutput]:
+    """Run every job, ``workers`` at a time, and return the outputs by name.
+
+    Args:
+        jobs: the runs (names must be unique).
+        workers: worker processes; 1 runs in this process.
+        progress: called as ``progress(name, fraction)`` after each run.
+        done_weight: the fraction reported once every job is done (the rest is left for
+            the caller's later stages).
+    """
+    jobs = list(jobs)
+    names = [j.name for j in jobs]
+    if len(set(names)) != len(names):
+        raise ValueError("job names must be unique")
+    outputs: dict[str, RunOutput] = {}
+
+    def finished(out: RunOutput) -> None:
+        outputs[out.name] = out
+        if progress is not None:
+            progress(out.name, done_weight * len(outputs) / len(jobs))
+
+    if workers <= 1:
+        for job in jobs:
+            finished(run_job(job))
+        return outputs
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = [pool.submit(run_job, job) for job in jobs]
+        for future in as_completed(futures):
+            finished(future.result())
+    return outputs

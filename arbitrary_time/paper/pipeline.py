@@ -1,0 +1,71 @@
+"""``run_paper``: every run, figure and claim of the reproduction, into one output folder."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+
+from .analysis import build_metrics
+from .experiments import Plan, Progress, all_jobs, run_jobs, sweep_initial_conditions
+from .figures import make_figures
+from .report import write_metrics, write_report
+from .scalar import run_scalar_test
+
+RUN_SHARE = 0.9  # progress fraction reported once every simulation is done
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperOutputs:
+    """Where a reproduction wrote its results.
+
+    Attributes:
+        report: ``report.md``.
+        metrics: ``metrics.json``.
+        figures: figure name -> PNG path.
+        passed: every claim passed.
+    """
+
+    report: Path
+    metrics: Path
+    figures: dict[str, Path]
+    passed: bool
+
+
+def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None = None,
+              workers: int = 2) -> PaperOutputs:
+    """Reproduce the paper's figures and check its claims.
+
+    Args:
+        out_dir: folder for the figures, ``report.md`` and ``metrics.json`` (created).
+        quick: shortened horizons (3 s runs, a 5-sample sweep), for tests.
+        progress: called as ``progress(label, fraction)`` as runs finish, fraction in [0, 1].
+        workers: simulation worker processes (1 runs everything in this process).
+
+    Returns:
+        The paths written and whether every claim passed.
+
+    Raises:
+        ConfigError: the default run would use the oracle ṗ source.
+    """
+    start = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plan = Plan.make(quick)
+    q0s = sweep_initial_conditions(plan)
+    outputs = run_jobs(all_jobs(plan, q0s), workers=workers, progress=progress,
+                       done_weight=RUN_SHARE)
+    scalar = run_scalar_test(plan.scalar_duration)
+    metrics = build_metrics(plan, outputs, q0s, scalar)
+    figures = make_figures(outputs, scalar, metrics["sweep"], out_dir)
+    if progress is not None:
+        progress("figures", (1.0 + RUN_SHARE) / 2)
+    metrics.update({"figures": {name: path.name for name, path in figures.items()},
+                    "workers": workers, "cpu_count": os.cpu_count(),
+                    "wall_time_s": round(time.perf_counter() - start, 1)})
+    metrics_path = write_metrics(metrics, out_dir / "metrics.json")
+    report_path = write_report(metrics, out_dir / "report.md")
+    if progress is not None:
+        progress("report", 1.0)
+    return PaperOutputs(report_path, metrics_path, figures, bool(metrics["passed"]))

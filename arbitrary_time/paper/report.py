@@ -1,0 +1,280 @@
+"""Write a reproduction's ``metrics.json`` and render ``report.md`` from it.
+
+The report holds no number of its own: every value comes from the metrics dict, so its
+PASS/FAIL lines always agree with ``metrics.json``. Each claim is one table row of the form
+``| `<id>` | ... | PASS |``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
+
+
+def write_metrics(metrics: Mapping[str, Any], path: Path) -> Path:
+    """Write ``metrics`` as indented JSON (NaN and infinity refused)."""
+    path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return path
+
+
+def write_report(metrics: Mapping[str, Any], path: Path) -> Path:
+    """Render the Markdown report of ``metrics`` into ``path``."""
+    sections = (_header, _conventions, _claims, _failures, _parameters, _runs, _sweep,
+                _robots, _scalar, _figures)
+    text = "\n".join(line for section in sections for line in section(metrics))
+    path.write_text(text + "\n", encoding="utf-8")
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+def _s(x: float | None) -> str:
+    return "never" if x is None else f"{x:.3f} s"
+
+
+def _g(x: float | None, unit: str = "") -> str:
+    if x is None:
+        return "—"
+    return f"{x:.3g} {unit}".rstrip()
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[Any]]) -> list[str]:
+    header = list(header)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return lines + [""]
+
+
+def _header(m: Mapping[str, Any]) -> list[str]:
+    claims = m["claims"]
+    passed = sum(c["pass"] for c in claims)
+    obs = m["default_observer"]
+    versions = ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+    robot = m["parameters"]["robot"]
+    return [
+        "# Reproduction of Yang, Hua & Li, \"A Novel Interaction Controller Design for Robotic "
+        "Manipulators With Arbitrary Convergence Time\" (IEEE TCAS-II 2022)",
+        "",
+        f"- Mode: **{m['mode']}**; wall time {m['wall_time_s']:.1f} s with {m['workers']} "
+        f"worker process(es) on {m['cpu_count']} CPU(s).",
+        f"- Code: git revision `{m['git_revision']}`; {versions}.",
+        f"- Robot of Figs. 2-5: `{robot['name']}`, {robot['description']} "
+        f"(URDF sha256 `{robot['urdf_sha256'][:12]}…`, g = {robot['gravity']} m/s²).",
+        f"- Default force observer: `{obs['observer']}` with ṗ source "
+        f"`{obs['rate_source']}`; oracle: **{'yes' if obs['oracle'] else 'no'}** "
+        "(the oracle appears only as the labelled ablation run `oracle`).",
+        "",
+        f"**Overall: {VERDICT[m['passed']]}: {passed} of {len(claims)} claims pass.**",
+        "",
+    ]
+
+
+def _conventions(m: Mapping[str, Any]) -> list[str]:
+    c = m["conventions"]
+    bands = ", ".join(f"{k}: {v['band']:g} {v['unit']}" for k, v in m["bands"].items())
+    return [
+        "## How claims are measured",
+        "",
+        f"- Settling time: the {c['settling_time']}. Norms are Euclidean over the joints.",
+        f"- Bands: {bands}.",
+        f"- Force error: the {c['force_error']}. Samples less than {c['switch_window_s']:g} s "
+        "after a contact switch (a joint spring engaging or releasing, the end effector "
+        "touching or leaving the plane) are left out: there τ_ext is not smooth, which "
+        "violates the paper's Assumption 2. The settling time with nothing left out is shown "
+        "next to it, with the largest error inside those windows.",
+        "- Designed bounds: T_o2 (force estimate), T_o1 + T_o2 (e_vir), Lemma 1 "
+        "T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2)) (s_ec), T_ec1 + T_ec2 (e1), T_c (the s_ec of [13]).",
+        "- The s_ec bound holds for an exact estimate from t = 0. In closed loop "
+        "ṡ_ec = −Φ_e2(s_ec) + M⁻¹(τ_ext − τ̂_ext) (SPEC §9), so every estimation error "
+        "perturbs s_ec, the observer's transient as well as a residual error inside the force "
+        "band, and the more so on light joints (large M⁻¹).",
+        f"- Fig. 5(d): [13]'s ‖e1‖ at t = {c['ratio_time_s']:g} s must be at least "
+        f"{c['ratio_factor']:g}× ours. Fig. 5(a): the scalar error band is "
+        f"{c['scalar_band']:g}. Fig. 2(d): the measured drop of q1r's positive peak must lie "
+        f"within ±{c['flattening_tolerance']:.0%} of the quasi-static ke/(Kd + ke).",
+        "",
+    ]
+
+
+def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
+    """(band, measured, bound) cells of one claim row."""
+    kind = c["kind"]
+    if kind == "settling":
+        band = _g(c["band"], c["unit"])
+        measured = _s(c["measured_s"])
+        if c.get("first_entry_s") is not None:
+            measured += f" (first entry {_s(c['first_entry_s'])})"
+        if "measured_unmasked_s" in c:
+            measured += (f"; nothing left out: {_s(c['measured_unmasked_s'])}, "
+                         f"{c['switches']} switches, peak in windows "
+                         f"{_g(c['peak_in_switch_windows'], c['unit'])}")
+        if not c["pass"] and c.get("peak_after_bound") is not None:
+            measured += f"; peak after bound {_g(c['peak_after_bound'], c['unit'])}"
+        if not c["pass"] and c.get("force_error_while_outside") is not None:
+            measured += (f"; force error meanwhile up to "
+                         f"{_g(c['force_error_while_outside'], 'N m')}")
+        return band, measured, f"{_s(c['bound_s'])} ({c['bound_name']})"
+    if kind == "aggregate":
+        unsettled = f", {c['unsettled']} never settle" if c["unsettled"] else ""
+        return (_g(c["band"], c["unit"]), f"max {_s(c['measured_s'])} over {c['samples']} "
+                f"samples (worst: #{c['worst_sample']}){unsettled}",
+                f"{_s(c['bound_s'])} ({c['bound_name']})")
+    if kind == "count":
+        return "—", f"{c['passed_samples']} of {c['samples']}", "all samples"
+    if kind == "ordering":
+        chain = " < ".join(f"{_s(t)} (ρ = {label})"
+                           for label, t in zip(c["labels"], c["measured_s"]))
+        return "e1 band", chain, "strictly increasing in ρ"
+    if kind == "ratio":
+        return ("—", f"‖e1({c['time_s']:g} s)‖: ours {_g(c['ours'], c['unit'])}, [13] "
+                f"{_g(c['other'], c['unit'])} (× {_g(c['ratio'])})", f"≥ × {c['factor']:g}")
+    if kind == "faster":
+        return (_g(c["band"], c["unit"]), f"ours {_s(c['ours_s'])}, [13] {_s(c['other_s'])}",
+                "ours earlier")
+    if kind == "flattening":
+        return ("—", f"peak lowered by {c['measured']:.2%}",
+                f"{c['predicted']:.2%} ± {c['tolerance']:.0%}")
+    raise ValueError(f"unknown claim kind {kind!r}")
+
+
+def _claims(m: Mapping[str, Any]) -> list[str]:
+    lines = ["## Claims", ""]
+    sections: dict[str, list[Mapping[str, Any]]] = {}
+    for c in m["claims"]:
+        sections.setdefault(c["section"], []).append(c)
+    for section, claims in sections.items():
+        lines += [f"### {section}", ""]
+        rows = [(f"`{c['id']}`", c["text"], *_claim_cells(c), VERDICT[c["pass"]])
+                for c in claims]
+        lines += _table(("id", "claim", "band", "measured", "bound", "verdict"), rows)
+    return lines
+
+
+def _failures(m: Mapping[str, Any]) -> list[str]:
+    failed = [c for c in m["claims"] if not c["pass"]]
+    if not failed:
+        return []
+    force_band = m["bands"]["force_error"]
+    lines = ["## Failed claims", ""]
+    for c in failed:
+        band, measured, bound = _claim_cells(c)
+        lines.append(f"- `{c['id']}` ({c['section']}: {c['text']}): measured {measured}; "
+                     f"bound {bound}.{_diagnosis(c, force_band)}")
+    return lines + [""]
+
+
+def _diagnosis(c: Mapping[str, Any], force_band: Mapping[str, Any]) -> str:
+    """What the force estimate did while a failed e1 / s_ec claim was outside its band."""
+    error = c.get("force_error_while_outside")
+    if error is None:
+        return ""
+    limit = f"{force_band['band']:g} {force_band['unit']}"
+    where = "inside" if error < force_band["band"] else "above"
+    return (f" While it was outside its band after the bound, the force error reached at most "
+            f"{_g(error, 'N m')}, {where} its {limit} band.")
+
+
+def _parameters(m: Mapping[str, Any]) -> list[str]:
+    rows = [(block, key, _value(value)) for block, params in m["parameters"].items()
+            for key, value in params.items()]
+    return ["## Parameters of the default run (Figs. 2-3)", ""] + \
+        _table(("block", "parameter", "value"), rows)
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return f"`{v}`" if isinstance(v, str) else str(v)
+
+
+def _runs(m: Mapping[str, Any]) -> list[str]:
+    rows = []
+    for r in m["runs"]:
+        st = r["settling"]
+        cells = [_s(st[q]["measured_s"]) if q in st else "—"
+                 for q in ("e1", "s_ec", "force_error", "e_vir")]
+        observer = r["observer"] + (f" ({r['rate_source']})" if r["rate_source"] else "")
+        if r["oracle"]:
+            observer += ", reads the true τ_ext"
+        rows.append((f"`{r['run']}`", r["description"], observer, r["controller"], *cells,
+                     _g(r["peak_torque"], "N m"),
+                     _g(r["max_force_error_second_half"], "N m"), r["status"],
+                     f"{r['wall_time_s']:.1f} s"))
+    return ["## Runs on the 2-link arm (measured settling times)", "",
+            "Settling times use the bands above; the force error leaves out the switch "
+            "windows. The momentum observer has no finite-time bound; its values are for "
+            "comparison only. `oracle` is an ablation and takes no part in the claims.", ""] + \
+        _table(("run", "description", "observer (ṗ source)", "controller", "e1", "s_ec",
+                "force error", "e_vir", "peak ‖τ‖∞", "max force error, 2nd half", "status",
+                "wall"), rows)
+
+
+def _sweep(m: Mapping[str, Any]) -> list[str]:
+    s = m["sweep"]
+    rows = [(r["index"], ", ".join(f"{x:+.3f}" for x in r["q0"]), f"{r['s_ec0_norm']:.3g}",
+             _s(r["e1"]["measured_s"]), _s(r["s_ec"]["measured_s"]),
+             _s(r["s_ec"]["bound_s"]), VERDICT[r["s_ec"]["pass"]],
+             _g(r["s_ec"]["peak_after_bound"], "rad/s"),
+             _g(r["s_ec"]["force_error_while_outside"], "N m"),
+             _s(r["force_error"]["measured_s"]), _g(r["peak_torque"], "N m"))
+            for r in s["rows"]]
+    ranges = ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in zip(s["q0_low"], s["q0_high"]))
+    return ["## Initial-condition sweep", "",
+            f"{s['samples']} configurations q(0) drawn uniformly within the joint ranges "
+            f"{ranges} rad ({s['generator']}, seed {s['seed']}), q̇(0) = 0, horizon "
+            f"{s['horizon_s']:g} s; everything else as in the default run. The claims are in "
+            "the table *Initial-condition sweep* above.", "",
+            "<details><summary>Every sample</summary>", ""] + \
+        _table(("#", "q(0) [rad]", "‖s_ec(0)‖", "e1 settles", "s_ec settles",
+                "s_ec bound (Lemma 1)", "s_ec verdict", "peak ‖s_ec‖ after bound",
+                "force error while s_ec outside", "force error settles", "peak ‖τ‖∞"),
+               rows) + ["</details>", ""]
+
+
+def _robots(m: Mapping[str, Any]) -> list[str]:
+    rows = []
+    notes = []
+    for r in m["robots"]:
+        out = r["joints_out_of_range"]
+        rows.append((f"`{r['run']}`", r["status"], f"{r['initial_offset_rad']:g} rad",
+                     _g(r["peak_torque"], "N m"), _g(r["peak_tau_ext"], "N m"),
+                     _g(r["initial_tau_ext_norm"], "N m"), _g(r["initial_contact_force"], "N"),
+                     f"{_g(r['peak_force_error_after_T_o2'], 'N m')} "
+                     f"({_g(r['relative_force_error_after_T_o2'])} of peak ‖τ_ext‖∞)",
+                     f"{_g(r['max_q_minus_qd'], 'rad')} ({r['max_q_minus_qd_joint']})",
+                     r["contact_switches"], len(out), f"{r['wall_time_s']:.1f} s"))
+        if out:
+            worst = max(out, key=out.get)
+            notes.append(f"- `{r['run']}`: {len(out)} joint(s) left the URDF range (the "
+                         f"simulation does not enforce joint limits); the worst, {worst}, by "
+                         f"{out[worst]:.3g} rad.")
+    return ["## Beyond the 2-link arm: panda and ur5", "",
+            "Same observer and controller with their default (paper) parameters, reference "
+            "`sinusoid` (defaults), q(0) = q_d(0) + initial offset on every joint; the "
+            "contact plane passes through the end effector at the home posture. The claims "
+            "are in the tables headed by robot and environment above.", ""] + \
+        _table(("run", "status", "initial offset", "peak ‖τ‖∞", "peak ‖τ_ext‖∞",
+                "‖τ_ext(0)‖", "‖f_ext(0)‖", "max force error after T_o2",
+                "max |q − q_d| (joint)", "contact switches", "joints out of range", "wall"),
+               rows) + notes + ([""] if notes else [])
+
+
+def _scalar(m: Mapping[str, Any]) -> list[str]:
+    p = m["scalar_test"]["parameters"]
+    peaks = ", ".join(f"{k}: {v:.3g}" for k, v in m["scalar_test"]["peak_abs_u"].items())
+    return ["## Scalar test of Fig. 5 (a, b)", "",
+            f"ẋ = u tracking x_d = {p['xd_amplitude']:g} sin({p['xd_omega']:g} t) from "
+            f"x(0) = {p['x0']:g} (|e(0)| = {p['e0']:g}, assumed), explicit Euler with h = "
+            f"{p['h']:g} s; ours: T_c = {p['T_c']:g} s, ρ = {p['rho']:.4g}; [13]: "
+            f"T_c = {p['T_c']:g} s, η = {p['eta']:g}. Peak |u|: {peaks}.", ""]
+
+
+def _figures(m: Mapping[str, Any]) -> list[str]:
+    lines = ["## Figures", ""]
+    for name, file in m["figures"].items():
+        lines += [f"### {name}", "", f"![{name}]({file})", ""]
+    return lines

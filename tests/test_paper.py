@@ -1,0 +1,163 @@
+"""The paper reproduction (``arbitrary_time.paper``): outputs, consistency and key claims.
+
+One quick reproduction (3 s runs, a 5-sample sweep) runs once per module. Its claims are
+checked against the designed bounds and against the independent numerical reference of
+SPEC §12 (numpy, analytic Set A model, h = 1e-4), within the tolerances stated below.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from arbitrary_time.paper import PaperOutputs, run_paper
+from arbitrary_time.paper.claims import first_entry, switch_mask, switch_times
+from arbitrary_time.paper.scalar import T_C, run_scalar_test
+from arbitrary_time.results import SimulationResult
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+MIN_PNG_BYTES = 10_000
+MIN_PIXELS = 400  # each side
+TIME_TOLERANCE = 0.05  # [s] against SPEC §12's reference settling times
+TORQUE_TOLERANCE = 0.05  # relative, against SPEC §12's peak torques
+# SPEC §12 reference: |e1| < 1e-3 and s_ec < 1e-3 settling times [s], peak |tau| [N m].
+SPEC_E1 = {"1/7": 0.72, "1/5": 0.93, "1/3": 1.26, "1/2": 1.49}
+SPEC_S_EC = 1.22
+SPEC_PEAK_TORQUE = {"base": 307.0, "fast_tec": 5.7e3}
+ROW = re.compile(r"^\| `([^`]+)` \|.*\| (PASS|FAIL) \|$")
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory) -> tuple[PaperOutputs, dict, list[tuple[str, float]]]:
+    """One quick reproduction: its outputs, parsed metrics.json and progress calls."""
+    calls: list[tuple[str, float]] = []
+    out = run_paper(tmp_path_factory.mktemp("paper"), quick=True,
+                    progress=lambda label, fraction: calls.append((label, fraction)))
+    return out, json.loads(out.metrics.read_text()), calls
+
+
+@pytest.fixture(scope="module")
+def claims(paper) -> dict[str, dict]:
+    """The quick run's claims by id."""
+    return {c["id"]: c for c in paper[1]["claims"]}
+
+
+# --------------------------------------------------------------------------------------------
+def test_every_figure_is_a_sensible_png(paper):
+    out, metrics, _ = paper
+    expected = {"fig2", "fig3", "fig4", "fig5", "fig_momentum_observer"}
+    assert expected <= set(out.figures)
+    assert set(metrics["figures"]) == set(out.figures)
+    for name, path in out.figures.items():
+        data = path.read_bytes()
+        assert data[:8] == PNG_SIGNATURE, name
+        assert len(data) > MIN_PNG_BYTES, name
+        image = mpimg.imread(path)
+        assert image.ndim == 3 and min(image.shape[:2]) >= MIN_PIXELS, name
+        assert np.ptp(image[..., :3]) > 0, f"{name} is a blank image"
+
+
+def test_report_verdicts_agree_with_metrics(paper):
+    out, metrics, _ = paper
+    text = out.report.read_text()
+    from_report = {m.group(1): m.group(2) for line in text.splitlines()
+                   if (m := ROW.match(line))}
+    from_json = {c["id"]: "PASS" if c["pass"] else "FAIL" for c in metrics["claims"]}
+    assert from_report == from_json
+    overall = "PASS" if metrics["passed"] else "FAIL"
+    assert f"**Overall: {overall}:" in text
+    assert out.passed == metrics["passed"] == all(c["pass"] for c in metrics["claims"])
+
+
+def test_default_run_is_not_the_oracle(paper):
+    _, metrics, _ = paper
+    default = metrics["default_observer"]
+    assert default["oracle"] is False and default["rate_source"] != "oracle"
+    runs = {r["run"]: r for r in metrics["runs"]}
+    assert runs["base"]["oracle"] is False
+    assert runs["oracle"]["oracle"] is True and "ABLATION" in runs["oracle"]["description"]
+    assert not any(c.get("experiment") == "oracle" for c in metrics["claims"])
+
+
+def test_progress_reaches_one(paper):
+    _, _, calls = paper
+    fractions = [f for _, f in calls]
+    assert fractions == sorted(fractions)
+    assert all(0.0 <= f <= 1.0 for f in fractions) and fractions[-1] == 1.0
+
+
+def test_sweep_is_recorded(paper):
+    _, metrics, _ = paper
+    sweep = metrics["sweep"]
+    assert sweep["samples"] == len(sweep["rows"]) == metrics["plan"]["sweep_samples"]
+    assert isinstance(sweep["seed"], int)
+    for row in sweep["rows"]:
+        assert all(lo <= q <= hi for q, lo, hi in zip(row["q0"], sweep["q0_low"],
+                                                       sweep["q0_high"]))
+        assert row["e1"]["measured_s"] is not None
+
+
+# --------------------------------------------------------------------------------------------
+def test_e1_and_s_ec_settle_within_their_bounds(claims):
+    e1, s_ec = claims["fig3.e1[Tec=1.5]"], claims["fig3.s_ec[Tec=1.5]"]
+    assert e1["pass"] and e1["measured_s"] < e1["bound_s"] == pytest.approx(3.0)
+    assert s_ec["pass"] and s_ec["measured_s"] < s_ec["bound_s"]
+    assert e1["measured_s"] == pytest.approx(SPEC_E1["1/3"], abs=TIME_TOLERANCE)
+    assert s_ec["measured_s"] == pytest.approx(SPEC_S_EC, abs=TIME_TOLERANCE)
+
+
+def test_fast_setting_settles_within_one_second(claims):
+    e1 = claims["fig3.e1[Tec=0.5]"]
+    assert e1["pass"] and e1["measured_s"] < 1.0 == pytest.approx(e1["bound_s"])
+
+
+def test_smaller_rho_converges_faster(claims):
+    order = claims["fig4.ordering"]
+    assert order["pass"]
+    for label, measured in zip(order["labels"], order["measured_s"]):
+        assert measured == pytest.approx(SPEC_E1[label], abs=TIME_TOLERANCE), label
+
+
+def test_predefined_time_controller_is_much_slower_in_e1(claims):
+    ratio = claims["fig5d.ratio"]
+    assert ratio["pass"] and ratio["ratio"] >= ratio["factor"]
+    assert claims["fig5d.faster"]["pass"]
+
+
+def test_peak_torques_match_the_reference(paper):
+    runs = {r["run"]: r for r in paper[1]["runs"]}
+    for name, peak in SPEC_PEAK_TORQUE.items():
+        assert runs[name]["peak_torque"] == pytest.approx(peak, rel=TORQUE_TOLERANCE), name
+
+
+def test_force_estimate_converges_before_t_o2(claims):
+    force = claims["fig2.force_error"]
+    assert force["pass"] and force["measured_s"] < force["bound_s"]
+
+
+# --------------------------------------------------------------------------------------------
+def test_scalar_errors_reach_zero_within_tc():
+    runs = run_scalar_test(0.6)
+    for key, run in runs.items():
+        settled = np.nonzero(np.abs(run.e) >= 1e-6)[0][-1] + 1
+        assert run.t[settled] <= min(run.bound_s, T_C), key
+
+
+def test_first_entry_ignores_a_start_inside_the_band():
+    t = np.arange(6.0)
+    assert first_entry(t, np.array([0.0, 2.0, 2.0, 0.5, 2.0, 0.1]), 1.0) == 3.0
+    assert first_entry(t, np.full(6, 2.0), 1.0) is None
+
+
+def test_switch_windows_follow_contact_changes():
+    t = np.arange(0.0, 0.1, 0.001)
+    tau_ext = np.zeros((t.size, 2))
+    tau_ext[50:, 1] = 1.0  # joint 2 engages at t = 0.05 s
+    result = SimulationResult({"t": t, "tau_ext": tau_ext}, {})
+    assert switch_times(result) == pytest.approx([0.05])
+    mask = switch_mask(result, window=0.0105)
+    assert not mask[:50].any() and mask[50:60].all() and not mask[61:].any()
