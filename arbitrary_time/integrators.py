@@ -61,28 +61,42 @@ def _add(a, b, out) -> None:
         out[i] = a[i] + b[i]
 
 
-@njit(cache=True)
-def _stage_torque(q, v, W, a, c, src, dst, t, tau, kind, E) -> None:
-    """Stage state and the total torque there, in the workspace W (vector-space arms).
+# Workspace rows of the compiled RK4 (vector-space arms, compiled environments).
+_QS, _V1, _TEXT, _TOT, _TAU, _ENV, _ACC = 0, 1, 5, 6, 7, 8, 11
 
-    W rows: 0 stage q, 1-4 stage velocities v1..v4, 5 τ_ext, 6 τ + τ_ext. Writes
-    W[0] = q + c W[src], W[dst] = v + c a, then W[6] = τ + τ_ext(t, W[0]) with E = (a, b, c)
-    the environment's kernel parameters (c padded to the row length).
-    """
+
+@njit(cache=True)
+def _rk4_begin(q, v, tau, W, t, kind) -> None:
+    """Hold τ, set v1 = v and the total torque at (t, q) for the first stage."""
     n = v.shape[0]
     for i in range(n):
-        W[0, i] = q[i] + c * W[src, i]
-        W[dst, i] = v[i] + c * a[i]
-    env_kernel_torque(kind, t, W[0], E[0], E[1], E[2], W[5])
+        W[_TAU, i] = tau[i]
+        W[_V1, i] = v[i]
+    env_kernel_torque(kind, t, q, W[_ENV], W[_ENV + 1], W[_ENV + 2], W[_TEXT])
     for i in range(n):
-        W[6, i] = tau[i] + W[5, i]
+        W[_TOT, i] = tau[i] + W[_TEXT, i]
 
 
 @njit(cache=True)
-def _rk4_finish(q, v, W, a1, a2, a3, a4, dt) -> None:
+def _rk4_stage(q, v, W, a, c, stage, t, kind) -> None:
+    """Stage ``stage`` (2..4): q_s = q + c v_{s-1}, v_s = v + c a_{s-1}, torque at q_s."""
+    n = v.shape[0]
+    prev = _V1 + stage - 2
+    for i in range(n):
+        W[_ACC + stage - 2, i] = a[i]
+        W[_QS, i] = q[i] + c * W[prev, i]
+        W[prev + 1, i] = v[i] + c * a[i]
+    env_kernel_torque(kind, t, W[_QS], W[_ENV], W[_ENV + 1], W[_ENV + 2], W[_TEXT])
+    for i in range(n):
+        W[_TOT, i] = W[_TAU, i] + W[_TEXT, i]
+
+
+@njit(cache=True)
+def _rk4_end(q, v, W, a4, dt) -> None:
     for i in range(v.shape[0]):
-        q[i] += dt / 6.0 * (W[1, i] + 2.0 * W[2, i] + 2.0 * W[3, i] + W[4, i])
-        v[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+        q[i] += dt / 6.0 * (W[_V1, i] + 2.0 * W[_V1 + 1, i] + 2.0 * W[_V1 + 2, i]
+                            + W[_V1 + 3, i])
+        v[i] += dt / 6.0 * (W[_ACC, i] + 2.0 * W[_ACC + 1, i] + 2.0 * W[_ACC + 2, i] + a4[i])
 
 
 class Plant:
@@ -113,14 +127,19 @@ class Plant:
         self._dv = np.zeros(nv)
         self._tau_ext = np.zeros(nv)
         self._tau_total = np.zeros(nv)
-        self._W = np.zeros((7, nv))
-        self._rows = (self._W[0], self._W[1], self._W[2], self._W[3], self._W[4], self._W[6])
         kernel = environment.kernel
-        if kernel is not None and model.is_vector_space:
+        if method != "rk4":
+            self._one_step = self._euler
+        elif kernel is not None and model.is_vector_space:
+            self._one_step = self._rk4_compiled
             self._kind = kernel[0]
-            self._E = np.zeros((3, max(nv, 3)))
+            self._W = np.zeros((_ACC + 3, max(nv, 3)))
             for row, values in enumerate(kernel[1:]):
-                self._E[row, : len(values)] = values
+                self._W[_ENV + row, : len(values)] = values
+            W = self._W
+            self._rows = tuple(W[r, :nv] for r in (_QS, _V1 + 1, _V1 + 2, _V1 + 3, _TOT))
+        else:
+            self._one_step = self._rk4
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
@@ -131,29 +150,26 @@ class Plant:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int) -> None:
         """Advance (q, v) in place by n plant steps with τ held."""
         dt = self.dt
-        if self.method != "rk4":
-            step = self._euler
-        elif self.model.is_vector_space and self.environment.kernel is not None:
-            step = self._rk4_compiled
-        else:
-            step = self._rk4
+        if n == 1:
+            self._one_step(t, q, v, tau, dt)
+            return
         for i in range(n):
-            step(t + i * dt, q, v, tau, dt)
+            self._one_step(t + i * dt, q, v, tau, dt)
 
     def _rk4_compiled(self, t, q, v, tau, dt) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
-        m, d, W, E, kind = self._m, self._d, self._W, self._E, self._kind
-        qs, v1, v2, v3, v4, tot = self._rows
+        m, d, W, kind = self._m, self._d, self._W, self._kind
+        qs, v2, v3, v4, tot = self._rows
         h2 = 0.5 * dt
-        _stage_torque(q, v, W, v, 0.0, 1, 1, t, tau, kind, E)
-        a1 = pin.aba(m, d, q, v, tot)
-        _stage_torque(q, v, W, a1, h2, 1, 2, t + h2, tau, kind, E)
-        a2 = pin.aba(m, d, qs, v2, tot)
-        _stage_torque(q, v, W, a2, h2, 2, 3, t + h2, tau, kind, E)
-        a3 = pin.aba(m, d, qs, v3, tot)
-        _stage_torque(q, v, W, a3, dt, 3, 4, t + dt, tau, kind, E)
-        a4 = pin.aba(m, d, qs, v4, tot)
-        _rk4_finish(q, v, W, a1, a2, a3, a4, dt)
+        _rk4_begin(q, v, tau, W, t, kind)
+        a = pin.aba(m, d, q, v, tot)
+        _rk4_stage(q, v, W, a, h2, 2, t + h2, kind)
+        a = pin.aba(m, d, qs, v2, tot)
+        _rk4_stage(q, v, W, a, h2, 3, t + h2, kind)
+        a = pin.aba(m, d, qs, v3, tot)
+        _rk4_stage(q, v, W, a, dt, 4, t + dt, kind)
+        a = pin.aba(m, d, qs, v4, tot)
+        _rk4_end(q, v, W, a, dt)
 
     def _euler(self, t, q, v, tau, dt) -> None:
         a = self.acceleration(t, q, v, tau)

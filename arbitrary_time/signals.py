@@ -51,7 +51,18 @@ class Signals:
                 return name, flat_index - s.start
         raise IndexError(flat_index)
 
+    def recorded_columns(self) -> np.ndarray:
+        """Indices into ``data`` of the recorded signals, in order (for np.take)."""
+        if not self.recorded:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate([np.arange(self.slices[n].start, self.slices[n].stop)
+                               for n in self.recorded]).astype(np.int64)
+
     def split(self, rows: np.ndarray) -> dict[str, np.ndarray]:
-        """Recorded signals of a (samples, total) array of buffer snapshots."""
-        return {name: np.ascontiguousarray(rows[:, self.slices[name]])
-                for name in self.recorded}
+        """Recorded signals of a (samples, recorded columns) array of snapshots."""
+        out, start = {}, 0
+        for name in self.recorded:
+            size = self.slices[name].stop - self.slices[name].start
+            out[name] = np.ascontiguousarray(rows[:, start:start + size])
+            start += size
+        return out

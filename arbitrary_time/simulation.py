@@ -36,6 +36,7 @@ from .results import SimulationResult
 from .signals import Signals
 
 DIVERGENCE_LIMIT = 1e10
+REFERENCE_CHUNK = 4096  # control steps of reference sampled at once
 ProgressCallback = Callable[[int, int], None]
 
 
@@ -96,8 +97,8 @@ class Simulator:
         self.n_steps = max(1, int(round(duration / self.h)))
         self.record_every = record_every or max(1, int(round(1e-3 / self.h)))
         self.t = np.arange(self.n_steps) * self.h
-        self.q_d, self.dq_d, self.ddq_d = reference.sample(self.t)
-        self.q0 = np.array(q0 if q0 is not None else self.q_d[0], dtype=float)
+        self.q0 = np.array(q0 if q0 is not None else reference.sample(self.t[:1])[0][0],
+                           dtype=float)
         self.dq0 = np.array(dq0 if dq0 is not None else np.zeros(model.nv), dtype=float)
         if self.q0.shape != (model.nq,) or self.dq0.shape != (model.nv,):
             raise ConfigError(f"q0 needs {model.nq} values and dq0 {model.nv}; got "
@@ -107,7 +108,7 @@ class Simulator:
         self.seed = seed
         self.metadata = dict(metadata or {})
         self.sim = Signals([("q", model.nq, True), ("dq", model.nv, True),
-                            ("tau_ext", model.nv, True), ("tau", model.nv, True)])
+                            ("tau_ext", model.nv, True)])
         blocks = {"observer": observer.signals, "admittance": admittance.signals,
                   "controller": controller.signals, "environment": environment.signals}
         names = set(self.sim.recorded)
@@ -126,7 +127,8 @@ class Simulator:
         model, obs, ctrl, adm = self.model, self.observer, self.controller, self.admittance
         env, plant, h, n_sub = self.environment, self.plant, self.h, self.n_sub
         sim = self.sim
-        q, dq, tau_ext, tau = sim["q"], sim["dq"], sim["tau_ext"], sim["tau"]
+        q, dq, tau_ext = sim["q"], sim["dq"], sim["tau_ext"]
+        tau = ctrl.tau  # the applied torque: the controller's output, saturated in place
         q[:] = self.q0
         dq[:] = self.dq0
         nq, nv = model.nq, model.nv
@@ -135,15 +137,16 @@ class Simulator:
         q_meas, dq_meas = (np.zeros(nq), np.zeros(nv)) if noisy else (q, dq)
         limit = self.torque_limit
         oracle = obs.reads_true_torque
-        q_d, dq_d, ddq_d, t_all = self.q_d, self.dq_d, self.ddq_d, self.t
+        t_all = self.t
         every = self.record_every
         n_rec = (self.n_steps + every - 1) // every
         sources = [sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data,
                    env.signals.data]
-        records = [np.zeros((n_rec, s.size)) for s in sources]
-        check = (sim.data[: nq + 2 * nv], obs.signals.data, adm.signals.data,
-                 ctrl.signals.data, sim["tau"])
-        check_names = ("plant", "observer", "admittance", "controller", "applied torque")
+        columns = [sig.recorded_columns() for sig in (sim, obs.signals, adm.signals,
+                                                      ctrl.signals, env.signals)]
+        records = [np.zeros((n_rec, c.size)) for c in columns]
+        check = (sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
+        check_names = ("plant", "observer", "admittance", "controller")
         fault_at = {f.step: f for f in faults}
         saturated = 0
         compute_mcg = model.compute_mcg
@@ -167,16 +170,19 @@ class Simulator:
                                          tau_ext if oracle else None)
                 else:
                     tau_hat = obs.tau_ext_hat
-                q_r, dq_r, ddq_r = adm.update(q_d[k], dq_d[k], ddq_d[k], tau_hat)
-                tau[:] = ctrl.update(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, terms)
+                j = k % REFERENCE_CHUNK
+                if j == 0:  # sample the reference a chunk at a time (bounded memory)
+                    q_d, dq_d, ddq_d = self.reference.sample(t_all[k:k + REFERENCE_CHUNK])
+                q_r, dq_r, ddq_r = adm.update(q_d[j], dq_d[j], ddq_d[j], tau_hat)
+                ctrl.update(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, terms)
                 if limit is not None and _saturate(tau, limit):
                     saturated += 1
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)
                 if which >= 0:
                     raise self._diverged(which, idx, check, check_names, k, t)
                 if k % every == 0:
-                    for buf, src in zip(records, sources):
-                        buf[rec] = src
+                    for buf, src, cols in zip(records, sources, columns):
+                        np.take(src, cols, out=buf[rec])
                     rec += 1
                 plant.step(t, q, dq, tau, n_sub)
                 if progress is not None and k % stride == 0:
@@ -212,7 +218,7 @@ class Simulator:
         dq_meas[:] = dq + (rng.normal(0.0, ndq_std, self.model.nv) if ndq_std > 0 else 0.0)
 
     def _inject(self, fault: Fault, sim: Signals) -> None:
-        targets = {"q": sim["q"], "dq": sim["dq"], "tau": sim["tau"],
+        targets = {"q": sim["q"], "dq": sim["dq"], "tau": self.controller.tau,
                    "tau_ext": sim["tau_ext"], "observer": self.observer.signals.data,
                    "controller": self.controller.signals.data,
                    "admittance": self.admittance.signals.data}
@@ -235,8 +241,6 @@ class Simulator:
         value = float(check[which][idx])
         if which == 0:
             var, i = self.sim.locate(idx)
-        elif which == 4:
-            var, i = "tau", idx
         else:
             sig = self._blocks[names[which]]
             name, i = sig.locate(idx)
@@ -246,8 +250,8 @@ class Simulator:
     def _result(self, records, n, status, saturated, wall) -> SimulationResult:
         every = self.record_every
         idx = np.arange(n) * every
-        arrays: dict[str, np.ndarray] = {"t": self.t[idx], "q_d": self.q_d[idx],
-                                         "dq_d": self.dq_d[idx]}
+        q_d, dq_d, _ = self.reference.sample(self.t[idx])
+        arrays: dict[str, np.ndarray] = {"t": self.t[idx], "q_d": q_d, "dq_d": dq_d}
         sigs = [self.sim, self.observer.signals, self.admittance.signals,
                 self.controller.signals, self.environment.signals]
         for sig, buf in zip(sigs, records):

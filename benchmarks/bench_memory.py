@@ -62,7 +62,7 @@ TRACE = r"""
 import json, sys, tracemalloc
 import numpy as np
 from arbitrary_time.config import SimulationConfig
-from arbitrary_time.simulation import build_simulator
+from arbitrary_time.simulation import REFERENCE_CHUNK, build_simulator
 robot, reference, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
 cfg = SimulationConfig(robot=robot, environment="joint_spring", reference=reference,
                        duration=duration)
@@ -77,8 +77,8 @@ result = sim.run()
 cur2, peak2 = tracemalloc.get_traced_memory()
 out["run: peak above build"] = (peak2 - cur) / 2**20
 out["run: held after (result + buffers)"] = (cur2 - cur) / 2**20
-out["reference samples (q_d, dq_d, ddq_d, t)"] = sum(
-    a.nbytes for a in (sim.q_d, sim.dq_d, sim.ddq_d, sim.t)) / 2**20
+out["reference chunk (q_d, dq_d, ddq_d) + t"] = (sum(
+    a.nbytes for a in sim.reference.sample(sim.t[:REFERENCE_CHUNK])) + sim.t.nbytes) / 2**20
 print(json.dumps(out))
 """
 

@@ -167,7 +167,7 @@ def breakdown(sim: Simulator, n: int = 20000) -> list[tuple[str, float]]:
     def record() -> None:
         for buf, src in zip(records, sources):
             buf[0] = src
-    from arbitrary_time.simulation import DIVERGENCE_LIMIT, _first_bad
+    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad
 
     qp, vp = q.copy(), dq.copy()
     rows = [
@@ -204,18 +204,19 @@ def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
     reflects simulation.py at the time of writing; ``main`` prints the full replica next to
     ``Simulator.run`` so a drift shows.
     """
-    from arbitrary_time.simulation import DIVERGENCE_LIMIT, _first_bad
+    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad
 
     model, obs, ctrl, adm = sim.model, sim.observer, sim.controller, sim.admittance
     env, plant, n_sub, s = sim.environment, sim.plant, sim.n_sub, sim.sim
-    q, dq, tau_ext, tau = s["q"], s["dq"], s["tau_ext"], s["tau"]
+    q, dq, tau_ext, tau = s["q"], s["dq"], s["tau_ext"], ctrl.tau
     q[:], dq[:] = sim.q0, sim.dq0
-    q_d, dq_d, ddq_d, t_all = sim.q_d, sim.dq_d, sim.ddq_d, sim.t
+    t_all = sim.t
     every = sim.record_every
     sources = [s.data, obs.signals.data, adm.signals.data, ctrl.signals.data, env.signals.data]
-    records = [np.zeros(((sim.n_steps + every - 1) // every, x.size)) for x in sources]
-    check = (s.data[: model.nq + 2 * model.nv], obs.signals.data, adm.signals.data,
-             ctrl.signals.data, s["tau"])
+    columns = [sig.recorded_columns() for sig in (s, obs.signals, adm.signals, ctrl.signals,
+                                                  env.signals)]
+    records = [np.zeros(((sim.n_steps + every - 1) // every, c.size)) for c in columns]
+    check = (s.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
     compute_mcg = model.compute_mcg
     d_env, d_obs, d_adm, d_ctrl, d_check, d_rec, d_plant = (p in drop for p in ABLATION_PARTS)
     fault_at: dict = {}
@@ -234,19 +235,22 @@ def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
             tau_hat = obs.update(q, dq, tau, terms, None)
         else:
             tau_hat = obs.tau_ext_hat
+        j = k % REFERENCE_CHUNK
+        if j == 0:
+            q_d, dq_d, ddq_d = sim.reference.sample(t_all[k:k + REFERENCE_CHUNK])
         if not d_adm:
-            q_r, dq_r, ddq_r = adm.update(q_d[k], dq_d[k], ddq_d[k], tau_hat)
+            q_r, dq_r, ddq_r = adm.update(q_d[j], dq_d[j], ddq_d[j], tau_hat)
         else:
             q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
         if not d_ctrl:
-            tau[:] = ctrl.update(q, dq, q_r, dq_r, ddq_r, tau_hat, terms)
+            ctrl.update(q, dq, q_r, dq_r, ddq_r, tau_hat, terms)
         if not d_check:
             which, idx = _first_bad(check, DIVERGENCE_LIMIT)
             if which >= 0:
                 pass  # an ablated loop may run away; timing only
         if k % every == 0 and not d_rec:
-            for buf, src in zip(records, sources):
-                buf[rec] = src
+            for buf, src, cols in zip(records, sources, columns):
+                np.take(src, cols, out=buf[rec])
             rec += 1
         if not d_plant:
             plant.step(t, q, dq, tau, n_sub)

@@ -48,7 +48,7 @@ class Controller(PeriodicBlock):
                  params: Params | Mapping[str, Any] | None = None) -> None:
         super().__init__(model, control_period, params)
         n = self.nv
-        self.signals = Signals([("tau", n, False), ("e1", n, True), ("e2", n, False),
+        self.signals = Signals([("tau", n, True), ("e1", n, True), ("e2", n, False),
                                 ("acc", n, False), *self.signal_spec()])
         self.tau = self.signals["tau"]
         self._e1, self._e2, self._acc = (self.signals[k] for k in ("e1", "e2", "acc"))
