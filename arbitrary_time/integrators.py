@@ -92,11 +92,13 @@ def _rk4_stage(q, v, W, a, c, stage, t, kind) -> None:
 
 
 @njit(cache=True)
-def _rk4_end(q, v, W, a4, dt) -> None:
+def _rk4_end(q, v, W, a4, dt, kind, t_next, tau_ext_next) -> None:
+    """Combine the stages, then τ_ext at the new state (the next control step's)."""
     for i in range(v.shape[0]):
         q[i] += dt / 6.0 * (W[_V1, i] + 2.0 * W[_V1 + 1, i] + 2.0 * W[_V1 + 2, i]
                             + W[_V1 + 3, i])
         v[i] += dt / 6.0 * (W[_ACC, i] + 2.0 * W[_ACC + 1, i] + 2.0 * W[_ACC + 2, i] + a4[i])
+    env_kernel_torque(kind, t_next, q, W[_ENV], W[_ENV + 1], W[_ENV + 2], tau_ext_next)
 
 
 class Plant:
@@ -127,11 +129,15 @@ class Plant:
         self._dv = np.zeros(nv)
         self._tau_ext = np.zeros(nv)
         self._tau_total = np.zeros(nv)
+        self._scratch = np.zeros(nv)
         kernel = environment.kernel
+        #: True when step() also returns τ_ext at the new state (saves the loop one call).
+        self.provides_tau_ext = False
         if method != "rk4":
             self._one_step = self._euler
         elif kernel is not None and model.is_vector_space:
             self._one_step = self._rk4_compiled
+            self.provides_tau_ext = True
             self._kind = kernel[0]
             self._W = np.zeros((_ACC + 3, max(nv, 3)))
             for row, values in enumerate(kernel[1:]):
@@ -147,16 +153,20 @@ class Plant:
         _add(tau, self._tau_ext, self._tau_total)
         return pin.aba(self._m, self._d, q, v, self._tau_total)
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int) -> None:
-        """Advance (q, v) in place by n plant steps with τ held."""
-        dt = self.dt
-        if n == 1:
-            self._one_step(t, q, v, tau, dt)
-            return
-        for i in range(n):
-            self._one_step(t + i * dt, q, v, tau, dt)
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int,
+             t_next: float | None = None, tau_ext_next: np.ndarray | None = None) -> None:
+        """Advance (q, v) in place by n plant steps with τ held.
 
-    def _rk4_compiled(self, t, q, v, tau, dt) -> None:
+        When :attr:`provides_tau_ext` is true and ``tau_ext_next`` is given, it receives the
+        environment torque at the new state and time ``t_next`` (default ``t + n dt``).
+        """
+        dt = self.dt
+        out = self._scratch if tau_ext_next is None else tau_ext_next
+        t_end = t + n * dt if t_next is None else t_next
+        for i in range(n):
+            self._one_step(t + i * dt, q, v, tau, dt, t_end, out)
+
+    def _rk4_compiled(self, t, q, v, tau, dt, t_next, tau_ext_next) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
         m, d, W, kind = self._m, self._d, self._W, self._kind
         qs, v2, v3, v4, tot = self._rows
@@ -169,9 +179,9 @@ class Plant:
         a = pin.aba(m, d, qs, v3, tot)
         _rk4_stage(q, v, W, a, dt, 4, t + dt, kind)
         a = pin.aba(m, d, qs, v4, tot)
-        _rk4_end(q, v, W, a, dt)
+        _rk4_end(q, v, W, a, dt, kind, t_next, tau_ext_next)
 
-    def _euler(self, t, q, v, tau, dt) -> None:
+    def _euler(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
         a = self.acceleration(t, q, v, tau)
         v += dt * a
         self._move(q, v, dt, q)
@@ -182,7 +192,7 @@ class Plant:
         else:
             out[:] = pin.integrate(self._m, q, dt * v)
 
-    def _rk4(self, t, q, v, tau, dt) -> None:
+    def _rk4(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
         acc = self.acceleration
         v2, v3, v4 = self._vs[1], self._vs[2], self._vs[3]
         qs = self._qs

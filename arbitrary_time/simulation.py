@@ -29,7 +29,7 @@ from .controllers import AdmittanceModel, Controller, make_controller
 from .environments import Environment, make_environment
 from .exceptions import ConfigError, ParameterError, SimulationDiverged, SimulationInterrupted
 from .integrators import Plant, substeps
-from .model import DynamicsTerms, RobotModel, load_robot
+from .model import RobotModel, load_robot
 from .observers import Observer, make_observer
 from .references import Reference, make_reference
 from .results import SimulationResult
@@ -151,6 +151,8 @@ class Simulator:
         saturated = 0
         compute_mcg = model.compute_mcg
         stride = max(1, self.n_steps // 200)
+        n_steps = self.n_steps
+        tau_hat = obs.tau_ext_hat  # the estimate's buffer, updated in place
         rec = 0
         k = 0
         wall = _time.perf_counter()
@@ -159,22 +161,21 @@ class Simulator:
             for k in range(self.n_steps):
                 t = t_all[k]
                 if k in fault_at:
-                    self._inject(fault_at[k], sim)
+                    self._inject(fault_at[k], sim, after_environment=False)
                 if noisy:
                     self._measure(rng, q, dq, q_meas, dq_meas)
                 M, C, G = compute_mcg(q_meas, dq_meas)
-                terms = DynamicsTerms(q_meas, dq_meas, M, C, G)
-                env.torque(t, q, dq, tau_ext)
+                if not k or not plant.provides_tau_ext:
+                    env.torque(t, q, dq, tau_ext)
+                if k in fault_at:
+                    self._inject(fault_at[k], sim, after_environment=True)
                 if k:
-                    tau_hat = obs.update(q_meas, dq_meas, tau, terms,
-                                         tau_ext if oracle else None)
-                else:
-                    tau_hat = obs.tau_ext_hat
+                    obs.step(q_meas, dq_meas, tau, M, C, G, tau_ext if oracle else None)
                 j = k % REFERENCE_CHUNK
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
                     q_d, dq_d, ddq_d = self.reference.sample(t_all[k:k + REFERENCE_CHUNK])
                 q_r, dq_r, ddq_r = adm.update(q_d[j], dq_d[j], ddq_d[j], tau_hat)
-                ctrl.update(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, terms)
+                ctrl.step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, M, C, G)
                 if limit is not None and _saturate(tau, limit):
                     saturated += 1
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)
@@ -184,7 +185,8 @@ class Simulator:
                     for buf, src, cols in zip(records, sources, columns):
                         np.take(src, cols, out=buf[rec])
                     rec += 1
-                plant.step(t, q, dq, tau, n_sub)
+                plant.step(t, q, dq, tau, n_sub, t_all[k + 1] if k + 1 < n_steps else t + h,
+                           tau_ext)
                 if progress is not None and k % stride == 0:
                     progress(k, self.n_steps)
         except SimulationDiverged as exc:
@@ -217,7 +219,8 @@ class Simulator:
             q_meas[:] = self.model.integrate(q, noise_q)
         dq_meas[:] = dq + (rng.normal(0.0, ndq_std, self.model.nv) if ndq_std > 0 else 0.0)
 
-    def _inject(self, fault: Fault, sim: Signals) -> None:
+    def _inject(self, fault: Fault, sim: Signals, after_environment: bool) -> None:
+        """Apply a fault: τ_ext ones after the environment's evaluation, the rest before."""
         targets = {"q": sim["q"], "dq": sim["dq"], "tau": self.controller.tau,
                    "tau_ext": sim["tau_ext"], "observer": self.observer.signals.data,
                    "controller": self.controller.signals.data,
@@ -225,17 +228,8 @@ class Simulator:
         if fault.target not in targets:
             raise ConfigError(f"unknown fault target {fault.target!r}; choose from "
                               f"{', '.join(targets)}", "fault")
-        if fault.target == "tau_ext":
-            env = self.environment
-            original = env.torque
-
-            def faulty(t, q, dq, out, _k=fault):
-                original(t, q, dq, out)
-                out[_k.index] = _k.value
-                env.torque = original  # one step only
-            env.torque = faulty
-            return
-        targets[fault.target][fault.index] = fault.value
+        if (fault.target == "tau_ext") == after_environment:
+            targets[fault.target][fault.index] = fault.value
 
     def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
         value = float(check[which][idx])

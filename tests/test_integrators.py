@@ -130,7 +130,7 @@ def test_compiled_rk4_matches_generic_rk4(twolink, env, params):
     plant = Plant(twolink, make_environment(env, twolink, params), "rk4", dt)
     qa, va, qb, vb = q0.copy(), v0.copy(), q0.copy(), v0.copy()
     for k in range(20):
-        plant._rk4_compiled(k * dt, qa, va, tau, dt)
+        plant._rk4_compiled(k * dt, qa, va, tau, dt, (k + 1) * dt, np.zeros(2))
         plant._rk4(k * dt, qb, vb, tau, dt)
     np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-13)
     np.testing.assert_allclose(va, vb, rtol=0, atol=1e-12)
@@ -188,6 +188,7 @@ def test_zero_order_hold_one_control_call_per_period(twolink, plant_step):
     h, duration = 1e-4, 0.01
     ctrl = CountingController(twolink, h)
     env = make_environment("none", twolink)
+    env.kernel = None  # force the generic RK4, which calls acceleration at every stage
     sim = Simulator(twolink, observer=make_observer("none", twolink, h), controller=ctrl,
                     admittance=AdmittanceModel(twolink, h),
                     environment=env, reference=make_reference("sinusoid", twolink),
@@ -200,8 +201,7 @@ def test_zero_order_hold_one_control_call_per_period(twolink, plant_step):
         held.append(tau.copy())
         return original(t, q, v, tau)
 
-    sim.plant.acceleration = spy  # the generic paths call acceleration at every stage
-    sim.plant.environment = type("NoKernel", (), {"kernel": None, "torque": env.torque})()
+    sim.plant.acceleration = spy
     r = sim.run()
     n = sim.n_steps
     assert n == 100

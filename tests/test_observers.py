@@ -139,13 +139,13 @@ def test_oracle_flag_and_truth_only_to_oracle(twolink):
                                observer_params=params)
         sim = build_simulator(cfg, model=twolink)
         seen = []
-        original = sim.observer.update
+        original = sim.observer.step
 
-        def spy(q, dq, tau_prev, terms=None, tau_ext_true=None, _orig=original, _seen=seen):
+        def spy(q, dq, tau_prev, M, C, G, tau_ext_true, _orig=original, _seen=seen):
             _seen.append(tau_ext_true is not None)
-            return _orig(q, dq, tau_prev, terms, tau_ext_true)
+            return _orig(q, dq, tau_prev, M, C, G, tau_ext_true)
 
-        sim.observer.update = spy
+        sim.observer.step = spy
         r = sim.run()
         assert seen and all(s is oracle for s in seen), (name, params)
         assert r.metadata["observer"]["oracle"] is oracle

@@ -133,14 +133,14 @@ def test_urdf_torque_limit_and_none(twolink):
 def _measured(sim):
     """Run and return the (q, dq) the controller was given at each step."""
     seen_q, seen_dq = [], []
-    original = sim.controller.update
+    original = sim.controller.step
 
     def spy(q, dq, *args, **kw):
         seen_q.append(np.array(q))
         seen_dq.append(np.array(dq))
         return original(q, dq, *args, **kw)
 
-    sim.controller.update = spy
+    sim.controller.step = spy
     r = sim.run()
     return r, np.array(seen_q), np.array(seen_dq)
 

@@ -75,12 +75,18 @@ class Controller(PeriodicBlock):
         """
         if terms is None:
             terms = self.model.terms(q, dq)
+        self.step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, terms.M, terms.C, terms.G)
+        return self.tau
+
+    def step(self, q: np.ndarray, dq: np.ndarray, q_r: np.ndarray, dq_r: np.ndarray,
+             ddq_r: np.ndarray, tau_ext_hat: np.ndarray, M: np.ndarray, C: np.ndarray,
+             G: np.ndarray) -> None:
+        """:meth:`update` without checks, M, C, G given (the simulator's hot path)."""
         given = self._e1_given
         if given:
             self._e1[:] = pin.difference(self.model.model, q_r, q)
-        self._kernel(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, terms.M, terms.C, terms.G,
-                     self.signals.data, self._bounds, self._consts, given)
-        return self.tau
+        self._kernel(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, self.signals.data,
+                     self._bounds, self._consts, given)
 
     #: compiled step ``kernel(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, bounds, consts,
     #: e1_given)``: errors, commanded acceleration and Eq. (15)'s torque; ``bounds`` rows are

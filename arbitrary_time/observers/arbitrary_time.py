@@ -120,9 +120,9 @@ class ArbitraryTimeObserver(Observer):
         self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (SPEC A11)
         self.source.reset(p)
 
-    def _update(self, q, dq, tau_prev, terms, tau_ext_true) -> None:
+    def step(self, q, dq, tau_prev, M, C, G, tau_ext_true) -> None:
         if self.reads_true_torque and tau_ext_true is None:
             raise ValueError("the oracle momentum-rate source needs the true external torque")
-        _observer_step(terms.M, terms.C, terms.G, dq, tau_prev,
+        _observer_step(M, C, G, dq, tau_prev,
                        tau_ext_true if tau_ext_true is not None else tau_prev,
                        self.signals.data, self._bounds, self.source.state, self._consts)

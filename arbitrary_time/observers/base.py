@@ -68,10 +68,10 @@ class Observer(PeriodicBlock, abc.ABC):
         """
         if terms is None:
             terms = self.model.terms(q, dq)
-        self._update(q, dq, tau_prev, terms, tau_ext_true)
+        self.step(q, dq, tau_prev, terms.M, terms.C, terms.G, tau_ext_true)
         return self.tau_ext_hat
 
     @abc.abstractmethod
-    def _update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
-                terms: DynamicsTerms, tau_ext_true: np.ndarray | None) -> None:
-        """Advance the state and write ``tau_ext_hat``."""
+    def step(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray, M: np.ndarray,
+             C: np.ndarray, G: np.ndarray, tau_ext_true: np.ndarray | None) -> None:
+        """:meth:`update` without checks, M, C, G given (the simulator's hot path)."""

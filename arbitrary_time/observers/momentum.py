@@ -47,10 +47,10 @@ class MomentumObserver(Observer):
         s = self.signals
         momentum_terms(terms.M, terms.C, terms.G, dq, s["p0"], s["w_prev"])
 
-    def _update(self, q, dq, tau_prev, terms, tau_ext_true) -> None:
+    def step(self, q, dq, tau_prev, M, C, G, tau_ext_true) -> None:
         s = self.signals
         p, w, w_prev = s["p"], s["w"], s["w_prev"]
-        momentum_terms(terms.M, terms.C, terms.G, dq, p, w)
+        momentum_terms(M, C, G, dq, p, w)
         _momentum_observer_step(p, w, w_prev, tau_prev, s["p0"], s["integral"],
                                 self.tau_ext_hat, self.h, self.params.gain)
 
@@ -71,5 +71,5 @@ class NoObserver(Observer):
     def _reset(self, q, dq, terms) -> None:
         pass
 
-    def _update(self, q, dq, tau_prev, terms, tau_ext_true) -> None:
+    def step(self, q, dq, tau_prev, M, C, G, tau_ext_true) -> None:
         pass
