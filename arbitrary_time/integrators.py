@@ -104,6 +104,9 @@ def _rk4_end(q, v, W, a4, dt, kind, t_next, tau_ext_next) -> None:
 class Plant:
     """The simulated arm in its environment, stepped in place.
 
+    ``single_step(t, q, v, tau, dt, t_next, tau_ext_next)`` is the one-step method chosen at
+    construction (compiled RK4, generic RK4 or semi-implicit Euler).
+
     Args:
         model: the robot.
         environment: the true external torque.
@@ -134,9 +137,9 @@ class Plant:
         #: True when step() also returns τ_ext at the new state (saves the loop one call).
         self.provides_tau_ext = False
         if method != "rk4":
-            self._one_step = self._euler
+            self.single_step = self._euler
         elif kernel is not None and model.is_vector_space:
-            self._one_step = self._rk4_compiled
+            self.single_step = self._rk4_compiled
             self.provides_tau_ext = True
             self._kind = kernel[0]
             self._W = np.zeros((_ACC + 3, max(nv, 3)))
@@ -145,7 +148,7 @@ class Plant:
             W = self._W
             self._rows = tuple(W[r, :nv] for r in (_QS, _V1 + 1, _V1 + 2, _V1 + 3, _TOT))
         else:
-            self._one_step = self._rk4
+            self.single_step = self._rk4
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
@@ -164,7 +167,7 @@ class Plant:
         out = self._scratch if tau_ext_next is None else tau_ext_next
         t_end = t + n * dt if t_next is None else t_next
         for i in range(n):
-            self._one_step(t + i * dt, q, v, tau, dt, t_end, out)
+            self.single_step(t + i * dt, q, v, tau, dt, t_end, out)
 
     def _rk4_compiled(self, t, q, v, tau, dt, t_next, tau_ext_next) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
+import pinocchio as pin
 from numba import njit
 
 from . import __version__
@@ -149,33 +150,40 @@ class Simulator:
         check_names = ("plant", "observer", "admittance", "controller")
         fault_at = {f.step: f for f in faults}
         saturated = 0
-        compute_mcg = model.compute_mcg
+        m, d = model.model, model.data
+        crba, coriolis, gravity = pin.crba, pin.computeCoriolisMatrix, \
+            pin.computeGeneralizedGravity
         stride = max(1, self.n_steps // 200)
-        n_steps = self.n_steps
-        tau_hat = obs.tau_ext_hat  # the estimate's buffer, updated in place
+        tau_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
+        q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
+        obs_step, adm_step, ctrl_step, env_torque = obs.step, adm.step, ctrl.step, env.torque
+        plant_single, dt = plant.single_step, plant.dt
+        env_each_step = not plant.provides_tau_ext
+        tau_true = tau_ext if oracle else None
         rec = 0
         k = 0
         wall = _time.perf_counter()
         try:
             self._reset(q, dq)
             for k in range(self.n_steps):
-                t = t_all[k]
+                t = k * h  # equals t_all[k] exactly
                 if k in fault_at:
                     self._inject(fault_at[k], sim, after_environment=False)
                 if noisy:
                     self._measure(rng, q, dq, q_meas, dq_meas)
-                M, C, G = compute_mcg(q_meas, dq_meas)
-                if not k or not plant.provides_tau_ext:
-                    env.torque(t, q, dq, tau_ext)
+                M, C, G = crba(m, d, q_meas), coriolis(m, d, q_meas, dq_meas), \
+                    gravity(m, d, q_meas)
+                if env_each_step or not k:
+                    env_torque(t, q, dq, tau_ext)
                 if k in fault_at:
                     self._inject(fault_at[k], sim, after_environment=True)
                 if k:
-                    obs.step(q_meas, dq_meas, tau, M, C, G, tau_ext if oracle else None)
+                    obs_step(q_meas, dq_meas, tau, M, C, G, tau_true)
                 j = k % REFERENCE_CHUNK
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
                     q_d, dq_d, ddq_d = self.reference.sample(t_all[k:k + REFERENCE_CHUNK])
-                q_r, dq_r, ddq_r = adm.update(q_d[j], dq_d[j], ddq_d[j], tau_hat)
-                ctrl.step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, M, C, G)
+                adm_step(q_d[j], dq_d[j], ddq_d[j], tau_hat)
+                ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, M, C, G)
                 if limit is not None and _saturate(tau, limit):
                     saturated += 1
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)
@@ -185,8 +193,10 @@ class Simulator:
                     for buf, src, cols in zip(records, sources, columns):
                         np.take(src, cols, out=buf[rec])
                     rec += 1
-                plant.step(t, q, dq, tau, n_sub, t_all[k + 1] if k + 1 < n_steps else t + h,
-                           tau_ext)
+                if n_sub == 1:
+                    plant_single(t, q, dq, tau, dt, (k + 1) * h, tau_ext)
+                else:
+                    plant.step(t, q, dq, tau, n_sub, (k + 1) * h, tau_ext)
                 if progress is not None and k % stride == 0:
                     progress(k, self.n_steps)
         except SimulationDiverged as exc:

@@ -72,6 +72,7 @@ class AdmittanceModel(PeriodicBlock):
             self.signals[k] for k in ("q_r", "dq_r", "ddq_r", "z", "dz"))
         self._bounds = self.signals.bounds(("q_r", "dq_r", "ddq_r", "z", "dz", "Md", "Cd", "Kd"))
         self._zero = np.zeros(n)
+        self._vector_space = model.is_vector_space
         self.reset()
 
     def __repr__(self) -> str:
@@ -86,9 +87,13 @@ class AdmittanceModel(PeriodicBlock):
     def update(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
                tau_ext_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference for this period: (q_r (nq,), dq_r (nv,), ddq_r (nv,)); advances z."""
-        vs = self.model.is_vector_space
-        if not vs:
-            self.q_r[:] = pin.integrate(self.model.model, q_d, self._z)
-        hat = tau_ext_hat if self.enabled else self._zero
-        _admittance_step(q_d, dq_d, ddq_d, hat, self.signals.data, self._bounds, self.h, vs)
+        self.step(q_d, dq_d, ddq_d, tau_ext_hat)
         return self.q_r, self.dq_r, self.ddq_r
+
+    def step(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
+             tau_ext_hat: np.ndarray) -> None:
+        """:meth:`update` writing into ``q_r``, ``dq_r``, ``ddq_r`` (the simulator's hot path)."""
+        if not self._vector_space:
+            self.q_r[:] = pin.integrate(self.model.model, q_d, self._z)
+        _admittance_step(q_d, dq_d, ddq_d, tau_ext_hat if self.enabled else self._zero,
+                         self.signals.data, self._bounds, self.h, self._vector_space)
