@@ -316,6 +316,7 @@ def _save_run(result, config, out: Path, to_toml, summarize) -> dict[str, Any]:
     result.save(out)
     summary = summarize(result)
     summary["status"] = result.status
+    summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
     summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
     _write_text(out / "config.toml", to_toml(config))
     _write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")
@@ -341,9 +342,10 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
           f"{obs.get('name')}{label}, controller {meta.get('controller', {}).get('name')}")
     for key, s in summary["settling"].items():
         measured = "not settled" if s["measured_s"] is None else f"{s['measured_s']:.3f} s"
-        verdict = {True: "PASS", False: "FAIL", None: "run ends first"}[s["pass"]]
+        verdict = "run ends first" if s["run_ends_before_bound"] else \
+            {True: "PASS", False: "FAIL", None: ""}[s["pass"]]
         bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
-        print(f"  {key:6s} enters |.| < {s['band']:g} at {measured}{bound}")
+        print(f"  {key:11s} stays below {s['band']:g} {s['unit']} from {measured}{bound}")
     print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
     print(f"results in {out}/ (result.npz, metadata.json, config.toml, summary.json)")

@@ -1,4 +1,11 @@
-"""Measured settling times and the designed bounds they are judged against."""
+"""Measured settling times and the designed bounds they are judged against.
+
+The force-estimation error is the true one, ‖τ̂_ext − τ_ext‖, not the observer's own
+s_o = v_F − τ_raw. The observer's bound assumes a smooth τ_ext (the paper's Assumption 2);
+contact switches (a joint spring engaging, the end effector touching a plane) break it, so the
+force measurement leaves out ``SWITCH_WINDOW`` seconds after each switch and reports the
+largest error inside those windows separately.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +14,20 @@ from typing import Any
 import numpy as np
 
 from .functions import settling_time_bound
+from .results import SimulationResult
+
+BANDS: dict[str, tuple[float, str]] = {
+    "e1": (1e-3, "rad"),
+    "s_ec": (1e-3, "rad/s"),
+    "force_error": (1e-2, "N m"),
+    "e_vir": (1e-3, "N m s"),
+}
+BOUND_NAMES = {"e1": "T_ec1 + T_ec2", "s_ec": "Lemma 1: T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2))",
+               "force_error": "T_o2", "e_vir": "T_o1 + T_o2"}
+PREDEFINED_BOUND_NAME = "T_c"
+SWITCH_WINDOW = 0.02  # [s] left out of the force claims after each contact switch
+ACTIVE_THRESHOLD = 1e-9  # [N m] |τ_ext,i| above which joint i counts as in contact
+MIN_SETTLED_SAMPLES = 5  # a final in-band run must last this many samples to count
 
 
 def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
@@ -18,8 +39,8 @@ def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
         band: the threshold, same unit as x.
 
     Returns:
-        The time of the first sample of the final in-band run, or None if the last sample is
-        still outside the band.
+        The time of the first sample of the final in-band run, or None if that run is
+        shorter than ``MIN_SETTLED_SAMPLES`` samples (or the last sample is outside).
     """
     x = np.asarray(x, dtype=float)
     if len(t) == 0:
@@ -29,8 +50,8 @@ def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
     if outside.size == 0:
         return float(t[0])
     last = int(outside[-1])
-    if last + 1 >= len(t):
-        return None
+    if last + MIN_SETTLED_SAMPLES >= len(t):
+        return None  # in band for too few final samples to call it settled
     return float(t[last + 1])
 
 
@@ -59,32 +80,102 @@ def designed_bounds(result: Any) -> dict[str, float]:
     return bounds
 
 
-def summarize(result: Any, bands: dict[str, float] | None = None) -> dict[str, Any]:
-    """Settling times of the recorded errors against their bounds, and peak torque.
+def error_norm(result: SimulationResult, quantity: str) -> np.ndarray:
+    """‖x(t)‖ of a recorded error (``force_error`` is τ̂_ext − τ_ext), shape (N,)."""
+    if quantity == "force_error":
+        x = result["tau_ext_hat"] - result["tau_ext"]
+    else:
+        x = result[quantity]
+    return np.linalg.norm(np.asarray(x, dtype=float).reshape(len(result["t"]), -1), axis=1)
 
-    Returns a dict ``{"settling": {key: {"band", "measured_s", "bound_s", "pass"}},
-    "peak_torque": float, ...}`` (JSON-ready; None where not measurable).
-    """
-    bands = {"e1": 1e-3, "s_ec": 1e-3, "s_o": 1e-2, "e_vir": 1e-3, **(bands or {})}
-    bounds = designed_bounds(result)
+
+def switch_times(result: SimulationResult) -> np.ndarray:
+    """Times at which a joint's external torque switches between zero and non-zero [s]."""
+    active = np.abs(result["tau_ext"]) > ACTIVE_THRESHOLD
+    changed = np.any(active[1:] != active[:-1], axis=1)
+    return result["t"][1:][changed]
+
+
+def switch_mask(result: SimulationResult, window: float = SWITCH_WINDOW) -> np.ndarray:
+    """True for samples less than ``window`` seconds after a contact switch."""
     t = result["t"]
-    settling: dict[str, Any] = {}
-    for key, band in bands.items():
-        if key not in result:
-            continue
-        measured = settling_time(t, result[key], band)
-        bound = bounds.get(key)
-        if bound is None or (measured is None and (len(t) == 0 or t[-1] < bound)):
-            ok = None  # no bound, or the run ends before the bound: nothing to judge
-        else:
-            ok = measured is not None and measured <= bound
-        settling[key] = {"band": band, "measured_s": measured, "bound_s": bound, "pass": ok}
+    switches = switch_times(result)
+    if switches.size == 0:
+        return np.zeros(t.shape, dtype=bool)
+    last = np.searchsorted(switches, t, side="right") - 1
+    return (last >= 0) & (t - switches[np.maximum(last, 0)] < window)
+
+
+def bound_for(result: SimulationResult, quantity: str) -> tuple[float | None, str]:
+    """The designed bound of ``quantity`` [s] and how it is obtained (None: the run's laws
+    have no finite-time bound for it, e.g. the momentum observer's force error)."""
+    key = "s_o" if quantity == "force_error" else quantity
+    bound = designed_bounds(result).get(key)
+    if bound is None:
+        return None, ""
+    if quantity == "s_ec" and result.metadata["controller"]["name"] == "predefined_time":
+        return bound, PREDEFINED_BOUND_NAME
+    return bound, BOUND_NAMES[quantity]
+
+
+def measure(result: SimulationResult, quantity: str) -> dict[str, Any]:
+    """Settling of one error against its band and designed bound.
+
+    Returns:
+        ``band``, ``unit``, ``measured_s`` (None if it never settles), ``first_entry_s``,
+        ``bound_s``, ``bound_name``, ``peak_after_bound`` and ``pass`` (None without a
+        bound). Force errors also give ``measured_unmasked_s``, ``switches`` and
+        ``peak_in_switch_windows``; e1 and s_ec give ``force_error_while_outside``, the
+        largest force error at the samples after the bound where they are outside the band.
+    """
+    band, unit = BANDS[quantity]
+    t = result["t"]
+    norm = error_norm(result, quantity)
+    bound, bound_name = bound_for(result, quantity)
+    out: dict[str, Any] = {"quantity": quantity, "band": band, "unit": unit,
+                           "bound_s": bound, "bound_name": bound_name}
+    after = t >= bound if bound is not None else np.zeros(t.shape, dtype=bool)
+    if quantity == "force_error":
+        mask = switch_mask(result)
+        out["measured_unmasked_s"] = settling_time(t, norm, band)
+        out["switches"] = int(switch_times(result).size)
+        out["switch_window_s"] = SWITCH_WINDOW
+        out["peak_in_switch_windows"] = max_or_none(norm[after & mask])
+        norm = np.where(mask, 0.0, norm)
+    measured = settling_time(t, norm, band)
+    out.update({
+        "measured_s": measured,
+        "first_entry_s": first_entry(t, norm, band),
+        "peak_after_bound": max_or_none(norm[after]),
+        "pass": None if bound is None else bool(result.status == "completed"
+                                                and measured is not None and measured <= bound),
+        "run_ends_before_bound": bool(bound is not None and measured is None
+                                      and (len(t) == 0 or t[-1] < bound)),
+    })
+    if quantity in ("e1", "s_ec"):
+        outside = after & (norm >= band)
+        out["force_error_while_outside"] = max_or_none(
+            error_norm(result, "force_error")[outside])
+    return out
+
+
+def first_entry(t: np.ndarray, norm: np.ndarray, band: float) -> float | None:
+    """First time the norm is inside the band after having been outside it [s]."""
+    outside = np.nonzero(norm >= band)[0]
+    start = int(outside[0]) if outside.size else 0
+    inside = np.nonzero(norm[start:] < band)[0]
+    return float(t[start + inside[0]]) if inside.size else None
+
+
+def max_or_none(x: np.ndarray) -> float | None:
+    return float(np.max(x)) if x.size else None
+
+
+def summarize(result: Any) -> dict[str, Any]:
+    """Every measurable error of a run against its band and bound (see :func:`measure`),
+    plus the peak torque [N m] (None for an empty run). JSON-ready."""
+    wanted = {"e1": "e1", "s_ec": "s_ec", "force_error": "tau_ext_hat", "e_vir": "e_vir"}
+    settling = {q: measure(result, q) for q, key in wanted.items() if key in result}
     tau = result["tau"]
-    peak = float(np.max(np.abs(tau))) if tau.size else None
-    force_err = None
-    if "tau_ext_hat" in result and "tau_ext" in result and len(t):
-        tail = t >= t[-1] / 2
-        err = np.linalg.norm(result["tau_ext_hat"][tail] - result["tau_ext"][tail], axis=1)
-        force_err = float(np.max(err)) if err.size else None
-    return {"settling": settling, "peak_torque": peak,
-            "max_force_error_second_half": force_err}
+    return {"settling": settling,
+            "peak_torque": float(np.max(np.abs(tau))) if tau.size else None}

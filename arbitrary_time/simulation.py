@@ -66,6 +66,15 @@ def _first_bad(arrays, limit):
 
 
 @njit(cache=True)
+def _record(sources, columns, records, row) -> None:
+    """records[b][row] = sources[b][columns[b]] for every block b (one call per sample)."""
+    for b in range(len(sources)):
+        src, cols, out = sources[b], columns[b], records[b]
+        for i in range(cols.shape[0]):
+            out[row, i] = src[cols[i]]
+
+
+@njit(cache=True)
 def _saturate(tau, limit) -> bool:
     hit = False
     for i in range(tau.shape[0]):
@@ -146,6 +155,7 @@ class Simulator:
         columns = [sig.recorded_columns() for sig in (sim, obs.signals, adm.signals,
                                                       ctrl.signals, env.signals)]
         records = [np.zeros((n_rec, c.size)) for c in columns]
+        sources_t, columns_t, records_t = tuple(sources), tuple(columns), tuple(records)
         check = (sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
         check_names = ("plant", "observer", "admittance", "controller")
         fault_at = {f.step: f for f in faults}
@@ -190,8 +200,7 @@ class Simulator:
                 if which >= 0:
                     raise self._diverged(which, idx, check, check_names, k, t)
                 if k % every == 0:
-                    for buf, src, cols in zip(records, sources, columns):
-                        np.take(src, cols, out=buf[rec])
+                    _record(sources_t, columns_t, records_t, rec)
                     rec += 1
                 if n_sub == 1:
                     plant_single(t, q, dq, tau, dt, (k + 1) * h, tau_ext)

@@ -156,18 +156,20 @@ def breakdown(sim: Simulator, n: int = 20000) -> list[tuple[str, float]]:
                                          sim.controller, sim.environment, sim.plant)
     saved = [b.signals.data.copy() for b in (obs, adm, ctrl)]
     q, dq = sim.sim["q"].copy(), sim.sim["dq"].copy()
-    tau, text = sim.sim["tau"].copy(), np.zeros(model.nv)
+    tau, text = ctrl.tau.copy(), np.zeros(model.nv)
     M, C, G = model.compute_mcg(q, dq)
     terms = DynamicsTerms(q, dq, M, C, G)
-    sources = [sim.sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data,
-               env.signals.data]
-    records = [np.zeros((1, src.size)) for src in sources]
-    check = (sim.sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data, tau)
+    signals = (sim.sim, obs.signals, adm.signals, ctrl.signals, env.signals)
+    sources = [sig.data for sig in signals]
+    columns = [sig.recorded_columns() for sig in signals]
+    records = [np.zeros((1, c.size)) for c in columns]
+    check = (sim.sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
+    q_d, dq_d, ddq_d = sim.reference.sample(sim.t[:1])
+
+    from arbitrary_time.simulation import DIVERGENCE_LIMIT, _first_bad, _record
 
     def record() -> None:
-        for buf, src in zip(records, sources):
-            buf[0] = src
-    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad
+        _record(tuple(sources), tuple(columns), tuple(records), 0)
 
     qp, vp = q.copy(), dq.copy()
     rows = [
@@ -176,13 +178,13 @@ def breakdown(sim: Simulator, n: int = 20000) -> list[tuple[str, float]]:
         ("environment.torque", per_call_us(lambda: env.torque(0.0, q, dq, text), n)),
         ("observer.update", per_call_us(lambda: obs.update(q, dq, tau, terms), n)),
         ("admittance.update", per_call_us(
-            lambda: adm.update(sim.q_d[0], sim.dq_d[0], sim.ddq_d[0], obs.tau_ext_hat), n)),
+            lambda: adm.update(q_d[0], dq_d[0], ddq_d[0], obs.tau_ext_hat), n)),
         ("controller.update", per_call_us(
             lambda: ctrl.update(q, dq, adm.q_r, adm.dq_r, adm.ddq_r, obs.tau_ext_hat, terms),
             n)),
         ("_first_bad (divergence check)",
          per_call_us(lambda: _first_bad(check, DIVERGENCE_LIMIT), n)),
-        (f"recording (5 row copies, 1 step in {sim.record_every}; amortized)",
+        (f"recording (5 row gathers, 1 step in {sim.record_every}; amortized)",
          per_call_us(record, n) / sim.record_every),
         ("plant.step (RK4, 4 aba)", per_call_us(lambda: plant.step(0.0, qp, vp, tau, 1), n)),
     ]
@@ -204,7 +206,7 @@ def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
     reflects simulation.py at the time of writing; ``main`` prints the full replica next to
     ``Simulator.run`` so a drift shows.
     """
-    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad
+    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad, _record
 
     model, obs, ctrl, adm = sim.model, sim.observer, sim.controller, sim.admittance
     env, plant, n_sub, s = sim.environment, sim.plant, sim.n_sub, sim.sim
@@ -216,6 +218,7 @@ def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
     columns = [sig.recorded_columns() for sig in (s, obs.signals, adm.signals, ctrl.signals,
                                                   env.signals)]
     records = [np.zeros(((sim.n_steps + every - 1) // every, c.size)) for c in columns]
+    sources_t, columns_t, records_t = tuple(sources), tuple(columns), tuple(records)
     check = (s.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
     compute_mcg = model.compute_mcg
     d_env, d_obs, d_adm, d_ctrl, d_check, d_rec, d_plant = (p in drop for p in ABLATION_PARTS)
@@ -228,32 +231,28 @@ def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
         if k in fault_at:
             pass
         M, C, G = compute_mcg(q, dq)
-        terms = DynamicsTerms(q, dq, M, C, G)
-        if not d_env:
+        if not d_env and (k == 0 or not plant.provides_tau_ext):
             env.torque(t, q, dq, tau_ext)
+        tau_hat = obs.tau_ext_hat
         if k and not d_obs:
-            tau_hat = obs.update(q, dq, tau, terms, None)
-        else:
-            tau_hat = obs.tau_ext_hat
+            obs.step(q, dq, tau, M, C, G, None)
         j = k % REFERENCE_CHUNK
         if j == 0:
             q_d, dq_d, ddq_d = sim.reference.sample(t_all[k:k + REFERENCE_CHUNK])
+        q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
         if not d_adm:
-            q_r, dq_r, ddq_r = adm.update(q_d[j], dq_d[j], ddq_d[j], tau_hat)
-        else:
-            q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
+            adm.step(q_d[j], dq_d[j], ddq_d[j], tau_hat)
         if not d_ctrl:
-            ctrl.update(q, dq, q_r, dq_r, ddq_r, tau_hat, terms)
+            ctrl.step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G)
         if not d_check:
             which, idx = _first_bad(check, DIVERGENCE_LIMIT)
             if which >= 0:
                 pass  # an ablated loop may run away; timing only
         if k % every == 0 and not d_rec:
-            for buf, src, cols in zip(records, sources, columns):
-                np.take(src, cols, out=buf[rec])
+            _record(sources_t, columns_t, records_t, rec)
             rec += 1
         if not d_plant:
-            plant.step(t, q, dq, tau, n_sub)
+            plant.step(t, q, dq, tau, n_sub, (k + 1) * sim.h, tau_ext)
     return (clock() - t0) / sim.n_steps * 1e6
 
 

@@ -173,8 +173,8 @@ def test_unknown_key_lists_valid_keys(tmp_path, capsys):
 def test_diverged_run_saves_partial_result(tmp_path, capsys):
     out_dir = tmp_path / "div"
     code, _, err = run_cli(["--robot", "twolink", "--quiet", "--duration", "0.2",
-                            "--record-every", "1", "--observer", "none", "--controller", "computed_torque",
-                            "--controller-param",
+                            "--record-every", "1", "--observer", "none",
+                            "--controller", "computed_torque", "--controller-param",
                             "kp=1e9", "--controller-param", "kd=0", "--out",
                             str(out_dir)], capsys)
     assert code == EXIT_DIVERGED, err

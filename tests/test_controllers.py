@@ -60,7 +60,7 @@ def test_paper_twolink_meets_every_designed_bound(paper_run):
     """s_o within T_o2, e_vir within T_o1 + T_o2, s_ec within Lemma 1 from |s_ec(0)|, e1 within
     T_ec1 + T_ec2, each at the bands of metrics.summarize (SPEC §11 predicts 1.36 s for s_ec)."""
     s = summarize(paper_run)["settling"]
-    assert set(s) == {"e1", "s_ec", "s_o", "e_vir"}
+    assert set(s) == {"e1", "s_ec", "force_error", "e_vir"}
     for key, row in s.items():
         assert row["pass"], (key, row)
     assert s["s_ec"]["bound_s"] == pytest.approx(1.36, abs=0.01)

@@ -115,11 +115,11 @@ def closed_form(p: tuple[float, ...], g: float, q: np.ndarray,
 
 def set_a() -> tuple[float, ...]:
     """Set A (uniform rods) mapped from a, b, d of SPEC section 4 to p1..p5."""
-    m, l, lc, inertia = 1.0, 1.0, 0.5, 1.0 / 12.0
-    a = 2 * inertia + m * lc**2 + m * (l**2 + lc**2)
-    b = m * l * lc
+    m, length, lc, inertia = 1.0, 1.0, 0.5, 1.0 / 12.0
+    a = 2 * inertia + m * lc**2 + m * (length**2 + lc**2)
+    b = m * length * lc
     d = inertia + m * lc**2
-    return (a - d, d, b, m * lc + m * l, m * lc)
+    return (a - d, d, b, m * lc + m * length, m * lc)
 
 
 @pytest.mark.parametrize("name, p, g", [

@@ -14,8 +14,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from arbitrary_time.metrics import first_entry, switch_mask, switch_times
 from arbitrary_time.paper import PaperOutputs, run_paper
-from arbitrary_time.paper.claims import first_entry, switch_mask, switch_times
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
 from arbitrary_time.results import SimulationResult
 

@@ -27,8 +27,8 @@ from arbitrary_time.exceptions import (
 )
 from arbitrary_time.results import (
     METADATA_FILE,
-    RESULT_FILE,
     REQUIRED_KEYS,
+    RESULT_FILE,
     STATUSES,
     SimulationResult,
 )

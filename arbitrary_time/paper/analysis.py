@@ -10,11 +10,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .. import metrics
 from ..config import SimulationConfig
 from ..controllers import AdmittanceParams
 from ..environments import ENVIRONMENTS
 from ..exceptions import ConfigError
-from ..metrics import summarize
 from ..model import load_robot
 from ..references import REFERENCES
 from ..robots import ROBOTS
@@ -121,7 +121,7 @@ def sweep_metrics(plan: Plan, outputs: Mapping[str, RunOutput],
                "s_ec0_norm": float(np.linalg.norm(result["s_ec"][0])),
                "peak_torque": float(np.max(np.abs(result["tau"]))), "status": result.status}
         for quantity in ("e1", "s_ec", "force_error"):
-            m = C.measure(result, quantity)
+            m = metrics.measure(result, quantity)
             row[quantity] = {k: m.get(k) for k in SWEEP_FIELDS}
         samples.append(row)
     params = outputs[sweep_job_name(0)].metadata["controller"]["params"]
@@ -176,8 +176,8 @@ def robot_row(output: RunOutput, robot: str, environment: str) -> dict[str, Any]
     q, names = result["q"], result.metadata["robot"]["joint_names"]
     deviation = np.abs(q - result["q_d"])
     beyond = (np.maximum(q - hi, 0.0) + np.maximum(lo - q, 0.0)).max(axis=0)
-    t_o2 = C.bound_for(result, "force_error")[0]
-    err = C.error_norm(result, "force_error")[result["t"] >= t_o2]
+    t_o2 = metrics.bound_for(result, "force_error")[0]
+    err = metrics.error_norm(result, "force_error")[result["t"] >= t_o2]
     peak_ext = float(np.max(np.abs(result["tau_ext"])))
     return {
         "run": output.name, "robot": robot, "environment": environment,
@@ -194,7 +194,7 @@ def robot_row(output: RunOutput, robot: str, environment: str) -> dict[str, Any]
                                             if err.size and peak_ext > 0 else None),
         "max_q_minus_qd": float(deviation.max()),
         "max_q_minus_qd_joint": names[int(np.argmax(deviation.max(axis=0)))],
-        "contact_switches": int(C.switch_times(result).size),
+        "contact_switches": int(metrics.switch_times(result).size),
         "joints_out_of_range": {names[j]: float(beyond[j]) for j in np.nonzero(beyond > 0)[0]},
         "wall_time_s": round(output.wall_time_s, 2),
     }
@@ -219,8 +219,10 @@ def run_summary(output: RunOutput, description: str) -> dict[str, Any]:
     }
     for quantity in QUANTITIES:
         if quantity == "force_error" or quantity in result:
-            row["settling"][quantity] = C.measure(result, quantity)
-    row["max_force_error_second_half"] = summarize(result)["max_force_error_second_half"]
+            row["settling"][quantity] = metrics.measure(result, quantity)
+    t = result["t"]
+    row["max_force_error_second_half"] = metrics.max_or_none(
+        metrics.error_norm(result, "force_error")[t >= t[-1] / 2])
     return row
 
 
@@ -281,12 +283,12 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
                  "scalar_duration_s": plan.scalar_duration},
         "versions": base.metadata["versions"], "git_revision": base.metadata["git_revision"],
         "default_observer": check_default_observer(base),
-        "bands": {k: {"band": b, "unit": u} for k, (b, u) in C.BANDS.items()},
+        "bands": {k: {"band": b, "unit": u} for k, (b, u) in metrics.BANDS.items()},
         "conventions": {
             "settling_time": "first sample after which the error norm stays below the band "
                              "until the end of the run",
             "force_error": "true error tau_ext_hat - tau_ext (not the observer's s_o)",
-            "switch_window_s": C.SWITCH_WINDOW,
+            "switch_window_s": metrics.SWITCH_WINDOW,
             "scalar_band": C.SCALAR_BAND,
             "ratio_time_s": C.RATIO_TIME, "ratio_factor": C.RATIO_FACTOR,
             "flattening_tolerance": C.FLATTENING_TOLERANCE,

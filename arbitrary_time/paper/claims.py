@@ -18,109 +18,19 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..metrics import designed_bounds, settling_time
+from ..metrics import (
+    BANDS,
+    error_norm,
+    max_or_none,
+    measure,
+    settling_time,
+)
 from ..results import SimulationResult
 
-BANDS: dict[str, tuple[float, str]] = {
-    "e1": (1e-3, "rad"),
-    "s_ec": (1e-3, "rad/s"),
-    "force_error": (1e-2, "N m"),
-    "e_vir": (1e-3, "N m s"),
-}
-BOUND_NAMES = {"e1": "T_ec1 + T_ec2", "s_ec": "Lemma 1: T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2))",
-               "force_error": "T_o2", "e_vir": "T_o1 + T_o2"}
-PREDEFINED_BOUND_NAME = "T_c"
-SWITCH_WINDOW = 0.02  # [s] left out of the force claims after each contact switch
-ACTIVE_THRESHOLD = 1e-9  # [N m] |τ_ext,i| above which joint i counts as in contact
 RATIO_TIME = 2.0  # [s] Fig. 5(d): where |e1| of ours and of [13] are compared
 RATIO_FACTOR = 10.0  # Fig. 5(d): [13]'s |e1(RATIO_TIME)| must be this many times ours
 FLATTENING_TOLERANCE = 0.25  # Fig. 2(d): allowed relative deviation from the quasi-static value
 SCALAR_BAND = 1e-6  # Fig. 5(a): |e| band of the scalar test
-
-
-def error_norm(result: SimulationResult, quantity: str) -> np.ndarray:
-    """‖x(t)‖ of a recorded error (``force_error`` is τ̂_ext − τ_ext), shape (N,)."""
-    if quantity == "force_error":
-        x = result["tau_ext_hat"] - result["tau_ext"]
-    else:
-        x = result[quantity]
-    return np.linalg.norm(np.asarray(x, dtype=float).reshape(len(result["t"]), -1), axis=1)
-
-
-def switch_times(result: SimulationResult) -> np.ndarray:
-    """Times at which a joint's external torque switches between zero and non-zero [s]."""
-    active = np.abs(result["tau_ext"]) > ACTIVE_THRESHOLD
-    changed = np.any(active[1:] != active[:-1], axis=1)
-    return result["t"][1:][changed]
-
-
-def switch_mask(result: SimulationResult, window: float = SWITCH_WINDOW) -> np.ndarray:
-    """True for samples less than ``window`` seconds after a contact switch."""
-    t = result["t"]
-    switches = switch_times(result)
-    if switches.size == 0:
-        return np.zeros(t.shape, dtype=bool)
-    last = np.searchsorted(switches, t, side="right") - 1
-    return (last >= 0) & (t - switches[np.maximum(last, 0)] < window)
-
-
-def bound_for(result: SimulationResult, quantity: str) -> tuple[float | None, str]:
-    """The designed bound of ``quantity`` [s] and how it is obtained (None: the run's laws
-    have no finite-time bound for it, e.g. the momentum observer's force error)."""
-    key = "s_o" if quantity == "force_error" else quantity
-    bound = designed_bounds(result).get(key)
-    if bound is None:
-        return None, ""
-    if quantity == "s_ec" and result.metadata["controller"]["name"] == "predefined_time":
-        return bound, PREDEFINED_BOUND_NAME
-    return bound, BOUND_NAMES[quantity]
-
-
-def measure(result: SimulationResult, quantity: str) -> dict[str, Any]:
-    """Settling of one error against its band and designed bound.
-
-    Returns:
-        ``band``, ``unit``, ``measured_s`` (None if it never settles), ``first_entry_s``,
-        ``bound_s``, ``bound_name``, ``peak_after_bound`` and ``pass`` (None without a
-        bound). Force errors also give ``measured_unmasked_s``, ``switches`` and
-        ``peak_in_switch_windows``; e1 and s_ec give ``force_error_while_outside``, the
-        largest force error at the samples after the bound where they are outside the band.
-    """
-    band, unit = BANDS[quantity]
-    t = result["t"]
-    norm = error_norm(result, quantity)
-    bound, bound_name = bound_for(result, quantity)
-    out: dict[str, Any] = {"quantity": quantity, "band": band, "unit": unit,
-                           "bound_s": bound, "bound_name": bound_name}
-    after = t >= bound if bound is not None else np.zeros(t.shape, dtype=bool)
-    if quantity == "force_error":
-        mask = switch_mask(result)
-        out["measured_unmasked_s"] = settling_time(t, norm, band)
-        out["switches"] = int(switch_times(result).size)
-        out["switch_window_s"] = SWITCH_WINDOW
-        out["peak_in_switch_windows"] = _max_or_none(norm[after & mask])
-        norm = np.where(mask, 0.0, norm)
-    measured = settling_time(t, norm, band)
-    out.update({
-        "measured_s": measured,
-        "first_entry_s": first_entry(t, norm, band),
-        "peak_after_bound": _max_or_none(norm[after]),
-        "pass": None if bound is None else bool(result.status == "completed"
-                                                and measured is not None and measured <= bound),
-    })
-    if quantity in ("e1", "s_ec"):
-        outside = after & (norm >= band)
-        out["force_error_while_outside"] = _max_or_none(
-            error_norm(result, "force_error")[outside])
-    return out
-
-
-def first_entry(t: np.ndarray, norm: np.ndarray, band: float) -> float | None:
-    """First time the norm is inside the band after having been outside it [s]."""
-    outside = np.nonzero(norm >= band)[0]
-    start = int(outside[0]) if outside.size else 0
-    inside = np.nonzero(norm[start:] < band)[0]
-    return float(t[start + inside[0]]) if inside.size else None
 
 
 def settling_claim(claim_id: str, section: str, text: str, experiment: str,
@@ -196,7 +106,7 @@ def scalar_claim(claim_id: str, section: str, text: str, t: np.ndarray, e: np.nd
     return {"id": claim_id, "section": section, "text": text, "kind": "settling",
             "quantity": "e", "band": SCALAR_BAND, "unit": "", "measured_s": measured,
             "bound_s": bound, "bound_name": bound_name, "first_entry_s": None,
-            "peak_after_bound": _max_or_none(np.abs(e[t >= bound])),
+            "peak_after_bound": max_or_none(np.abs(e[t >= bound])),
             "pass": bool(measured is not None and measured <= bound)}
 
 
@@ -223,7 +133,3 @@ def count_claim(claim_id: str, section: str, text: str,
     return {"id": claim_id, "section": section, "text": text, "kind": "count",
             "samples": len(passes), "passed_samples": int(sum(passes)),
             "pass": bool(all(passes))}
-
-
-def _max_or_none(x: np.ndarray) -> float | None:
-    return float(np.max(x)) if x.size else None

@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.axes_grid1.inset_locator import inset_axes  # noqa: E402
 
+from .. import metrics  # noqa: E402
 from ..functions import settling_time_bound  # noqa: E402
 from ..results import SimulationResult  # noqa: E402
 from ..robots import ROBOTS  # noqa: E402
@@ -74,8 +75,8 @@ def _log_norm(ax, t: np.ndarray, norm: np.ndarray, floor: float, **kw: Any) -> N
 
 def _log_error(ax, run: SimulationResult, quantity: str, **kw: Any) -> None:
     """log ‖x(t)‖ of a recorded error, clipped FLOOR_DECADES decades below its band."""
-    _log_norm(ax, run["t"], C.error_norm(run, quantity),
-              C.BANDS[quantity][0] * 10.0 ** -FLOOR_DECADES, **kw)
+    _log_norm(ax, run["t"], metrics.error_norm(run, quantity),
+              metrics.BANDS[quantity][0] * 10.0 ** -FLOOR_DECADES, **kw)
 
 
 def _set_name(result: SimulationResult) -> str:
@@ -102,7 +103,7 @@ def _log_inset(ax, run: SimulationResult, quantity: str, region: str = "lower") 
                        bbox_to_anchor=(0.47, bottom, 0.5, 0.46), bbox_transform=ax.transAxes,
                        borderpad=0)
     _log_error(inset, run, quantity, color="k", lw=0.8)
-    _band(inset, C.BANDS[quantity][0])
+    _band(inset, metrics.BANDS[quantity][0])
     bound = _bound_of(run, quantity)
     if bound is not None:
         inset.axvline(bound, ls="--", color="k", lw=0.9)
@@ -126,7 +127,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def _bound_of(result: SimulationResult, quantity: str) -> float | None:
-    return C.bound_for(result, quantity)[0]
+    return metrics.bound_for(result, quantity)[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -211,7 +212,7 @@ def fig4(by_rho: Mapping[float, SimulationResult], path: Path) -> Path:
         ax.legend(loc="center right")
         _panel(ax, "ab"[j], f"joint {j + 1} tracking error $e_{{1,{j + 1}}}$")
     ax = axes[1, 0]
-    _band(ax, C.BANDS["e1"][0])
+    _band(ax, metrics.BANDS["e1"][0])
     _bound(ax, bound, "$T_{ec1}+T_{ec2}$")
     ax.set(xlabel="time [s]", ylabel=r"$\|e_1\|$ [rad]")
     ax.legend(loc="center right")
@@ -222,8 +223,8 @@ def fig4(by_rho: Mapping[float, SimulationResult], path: Path) -> Path:
 
 def _settling_bars(ax, by_rho: Mapping[float, SimulationResult], colors, bound: float) -> None:
     """Fig. 4(d): measured settling time of e1 against ρ, with the bound."""
-    band = C.BANDS["e1"][0]
-    times = [C.measure(run, "e1")["measured_s"] for run in by_rho.values()]
+    band = metrics.BANDS["e1"][0]
+    times = [metrics.measure(run, "e1")["measured_s"] for run in by_rho.values()]
     heights = [np.nan if x is None else x for x in times]
     ax.bar([fraction_label(r) for r in by_rho], heights, color=colors, width=0.6)
     ax.axhline(bound, ls="--", color="k", lw=1.0, label="$T_{ec1}+T_{ec2}$ (bound)")
@@ -259,7 +260,7 @@ def fig5(scalar: Mapping[str, ScalarRun], ours: SimulationResult, other: Simulat
     ax = axes[1, 1]
     for run, color, ls, name, _ in runs:
         _log_error(ax, run, "e1", color=color, ls=ls, label=name)
-    _band(ax, C.BANDS["e1"][0])
+    _band(ax, metrics.BANDS["e1"][0])
     _bound(ax, _bound_of(ours, "e1"), "$T_{ec1}+T_{ec2}$", color="tab:red")
     ax.axvline(C.RATIO_TIME, ls="-.", color="0.4", lw=0.9,
                label=f"t = {C.RATIO_TIME:g} s (compared)")
@@ -311,7 +312,7 @@ def fig_momentum(ours: SimulationResult, momentum: SimulationResult, path: Path)
     ax = axes[0, 1]
     for run, color, ls, name in runs:
         _log_error(ax, run, "force_error", color=color, ls=ls, lw=0.9, label=name)
-    _band(ax, C.BANDS["force_error"][0])
+    _band(ax, metrics.BANDS["force_error"][0])
     _bound(ax, _bound_of(ours, "force_error"), "$T_{o2}$", color="tab:red")
     ax.set(xlabel="time [s]", ylabel=TEX["force_error"] + " [N m]")
     ax.legend(loc="upper right")
@@ -324,7 +325,7 @@ def fig_momentum(ours: SimulationResult, momentum: SimulationResult, path: Path)
     ax = axes[1, 1]
     for run, color, ls, name in runs:
         _log_error(ax, run, "e1", color=color, ls=ls, label=name)
-    _band(ax, C.BANDS["e1"][0])
+    _band(ax, metrics.BANDS["e1"][0])
     _bound(ax, _bound_of(ours, "e1"), "$T_{ec1}+T_{ec2}$", color="tab:red")
     ax.set(xlabel="time [s]", ylabel=r"$\|e_1\|$ [rad]")
     ax.legend(loc="center right")
@@ -351,7 +352,7 @@ def fig_robots(outputs: Mapping[str, RunOutput], path: Path) -> Path:
                 label = env.replace("_", " ") + \
                     f", offset {run.metadata['config']['initial_offset']:g} rad"
                 _log_error(ax, run, quantity, color=color, ls=ls, lw=1.0, label=label)
-            _band(ax, C.BANDS[quantity][0])
+            _band(ax, metrics.BANDS[quantity][0])
             _bound(ax, _bound_of(run, quantity),
                    "$T_{ec1}+T_{ec2}$" if quantity == "e1" else "$T_{o2}$")
             ax.set(xlabel="time [s]", ylabel=f"{TEX[quantity]} [{UNITS[quantity]}]")
@@ -377,7 +378,7 @@ def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: 
         y = np.array([np.nan if r[key]["measured_s"] is None else r[key]["measured_s"]
                       for r in rows])
         ax.scatter(s0, y, marker=marker, s=18, color=color,
-                   label=f"measured: {TEX[key]} < {C.BANDS[key][0]:g} {UNITS[key]}")
+                   label=f"measured: {TEX[key]} < {metrics.BANDS[key][0]:g} {UNITS[key]}")
     grid = np.linspace(0.0, s0.max() * 1.05, 200)
     ax.plot(grid, [settling_time_bound(s, t_ec2, rho) for s in grid], "-", color="tab:blue",
             lw=1.0, label="Lemma 1 bound of $s_{ec}$")
@@ -392,7 +393,7 @@ def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: 
     for i in range(len(rows)):
         _log_error(ax, outputs[sweep_job_name(i)].result(), "e1", color="0.3", lw=0.6,
                    alpha=0.5)
-    _band(ax, C.BANDS["e1"][0])
+    _band(ax, metrics.BANDS["e1"][0])
     _bound(ax, t_ec, "$T_{ec1}+T_{ec2}$")
     ax.set(xlabel="time [s]", ylabel=r"$\|e_1\|$ [rad]")
     _panel(ax, "b", r"$\|e_1(t)\|$ of every sample (dotted: band)")
