@@ -137,7 +137,7 @@ class ContactParams(Params):
     damping: float = param(10.0, "nonneg", "N s/m", "penalty damping")
     point: tuple = param((), "any", "m", "plane point / spring anchor; () = frame at home")
     normal: tuple = param((0.0, 0.0, 1.0), "any", "", "plane normal (pointing out of the wall)")
-    offset: float = param(0.0, "any", "m", "shift of the default point along -normal")
+    offset: float = param(0.05, "any", "m", "shift of the default point along -normal")
 
 
 class EndEffectorContact(Environment):
