@@ -161,8 +161,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
     _add_run_args(run)
     run.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    sub.add_parser("list", formatter_class=_Formatter,
-                   help="registered robots, observers, controllers, environments")
+    listing = sub.add_parser("list", formatter_class=_Formatter,
+                             help="registered robots, observers, controllers, environments")
+    listing.add_argument("--params", action="store_true",
+                         help="also list every parameter with its default and unit")
 
     check = sub.add_parser("check", formatter_class=_Formatter,
                            help="dynamics doctor: joints, mass, meshes, identity residuals")
@@ -354,23 +356,32 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from .controllers import CONTROLLERS
+    from .controllers import CONTROLLERS, AdmittanceModel
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS, RATE_SOURCES
     from .references import REFERENCES
     from .robots import ROBOTS
 
-    sections = [("robots", {k: v.description for k, v in ROBOTS.items()}),
-                ("observers", {k: v.description for k, v in OBSERVERS.items()}),
-                ("rate sources (observer arbitrary_time)",
-                 {k: v.description for k, v in RATE_SOURCES.items()}),
-                ("controllers", {k: v.description for k, v in CONTROLLERS.items()}),
-                ("environments", {k: v.description for k, v in ENVIRONMENTS.items()}),
-                ("references", {k: v.description for k, v in REFERENCES.items()})]
-    for title, items in sections:
+    print("robots:")
+    for name, entry in ROBOTS.items():
+        print(f"  {name:20s} {entry.description}")
+    print("rate sources (observer arbitrary_time, --rate-source):")
+    for name, source in RATE_SOURCES.items():
+        print(f"  {name:20s} {source.description}")
+    sections = [("observers (--observer-param)", OBSERVERS),
+                ("controllers (--controller-param)", CONTROLLERS),
+                ("admittance (--admittance-param)", {"admittance": AdmittanceModel}),
+                ("environments (--env-param)", ENVIRONMENTS),
+                ("references (--reference-param)", REFERENCES)]
+    for title, registry in sections:
         print(f"{title}:")
-        for name, desc in items.items():
-            print(f"  {name:20s} {desc}")
+        for name, cls in registry.items():
+            print(f"  {name:20s} {cls.description}")
+            if args.params:
+                for key, default, unit, doc in cls.Params.describe():
+                    value = list(default) if isinstance(default, tuple) else default
+                    unit = f" [{unit}]" if unit else ""
+                    print(f"      {key} = {value!r}{unit}  {doc}")
     return EXIT_OK
 
 

@@ -10,34 +10,6 @@ from typing import Any, Mapping
 
 from .exceptions import ConfigError, ParameterError
 
-_FIELD_DOCS: dict[str, tuple[str, str]] = {
-    "robot": ("", "registered robot name or URDF path"),
-    "lock": ("", "joints to freeze; unset = the robot's default"),
-    "gravity": ("m/s^2", "gravity magnitude along -z; unset = the robot's"),
-    "duration": ("s", "simulated time"),
-    "control_period": ("s", "period h of the observer and controller (zero-order hold)"),
-    "plant_step": ("s", "plant integration step; unset = control period"),
-    "integrator": ("", "rk4 or semi_implicit_euler"),
-    "record_every": ("steps", "record one control step in N; 0 = one sample per ms"),
-    "q0": ("rad", "initial configuration (nq values); () = q_d(0) plus initial_offset"),
-    "dq0": ("rad/s", "initial joint velocity (nv values); () = zero"),
-    "initial_offset": ("rad", "offset added to every joint of q_d(0) when q0 is unset"),
-    "observer": ("", "force observer name"),
-    "observer_params": ("", "observer parameters (table)"),
-    "controller": ("", "tracking controller name"),
-    "controller_params": ("", "controller parameters (table)"),
-    "admittance": ("", "reshape the reference with the admittance model (Eq. 2)"),
-    "admittance_params": ("", "admittance Md, Cd, Kd (table)"),
-    "environment": ("", "environment name"),
-    "environment_params": ("", "environment parameters (table)"),
-    "reference": ("", "reference trajectory name"),
-    "reference_params": ("", "reference parameters (table)"),
-    "torque_limit": ("N m", "'none', 'urdf' (the URDF's effort limits) or values"),
-    "noise_q": ("rad", "std of Gaussian noise on measured q"),
-    "noise_dq": ("rad/s", "std of Gaussian noise on measured dq"),
-    "seed": ("", "random seed (noise, sweeps)"),
-}
-
 
 def _frozen(mapping: Mapping[str, Any] | None, where: str) -> dict[str, Any]:
     if mapping is None:
@@ -181,11 +153,6 @@ class SimulationConfig:
                 v = {k: list(x) if isinstance(x, tuple) else x for k, x in v.items()}
             out[f.name] = v
         return out
-
-    @staticmethod
-    def describe(name: str) -> tuple[str, str]:
-        """(unit, description) of a configuration key."""
-        return _FIELD_DOCS[name]
 
 
 def _as_tuple(value: Any) -> tuple:

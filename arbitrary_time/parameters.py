@@ -108,6 +108,6 @@ class Params:
 
     @classmethod
     def describe(cls) -> list[tuple[str, Any, str, str]]:
-        """(name, default, unit, doc) for every field, for --help and `atc-sim list`."""
+        """(name, default, unit, doc) for every field, for ``atc-sim list --params``."""
         return [(f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("doc", ""))
                 for f in dataclasses.fields(cls)]

@@ -51,6 +51,13 @@ def test_list_names_every_registry(capsys):
         assert word in out
 
 
+def test_list_params_shows_defaults_and_units(capsys):
+    code, out, _ = run_cli(["list", "--params"], capsys)
+    assert code == EXIT_OK
+    assert "T_o1 = 1.0 [s]" in out and "gamma_o = 470.0 [1/s]" in out
+    assert "ke = [10.0] [N m/rad]" in out
+
+
 @pytest.mark.parametrize("command", ["run", "check", "paper", "replay", "list"])
 def test_help_of_every_subcommand(command, capsys):
     with pytest.raises(SystemExit) as exc:
