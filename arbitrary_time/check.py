@@ -2,8 +2,9 @@ r"""The dynamics doctor behind ``atc-sim check``: is a loaded arm's M, C, G cons
 
 :func:`check_robot` describes a :class:`~arbitrary_time.model.RobotModel` (joints, sizes,
 locked joints, mass, the visual meshes its URDF names and whether they resolve) and measures
-six identities of Eq. (1) on ``samples`` random states: q from
-:meth:`~arbitrary_time.model.RobotModel.random_configuration`, v and a standard normal.
+six identities of Eq. (1), and the forward kinematics against yourdfpy, on ``samples`` random
+states: q from :meth:`~arbitrary_time.model.RobotModel.random_configuration`, v and a standard
+normal.
 
 =====================  ==========================================================  =========
 identity               measured value (max over the samples; min for "M > 0")       limit
@@ -16,6 +17,8 @@ C v + G = rnea(q,v,0)  max|C v + G - rnea| / max(max|C v + G|, max|rnea|,       
                        max|M| max|v|^2)
 aba(rnea(a)) = a       max|aba(q, v, rnea(q, v, a)) - a| / max|a|                   <= 1e-9
 M = rnea(q,0,e_i) - G  max|M_crba - M_rnea| / max|M|                                <= 1e-9
+FK = yourdfpy FK       max over link frames of the position [m] and rotation-matrix  <= 1e-9
+                       error between Pinocchio and yourdfpy's own URDF kinematics
 =====================  ==========================================================  =========
 
 Why these limits:
@@ -36,18 +39,25 @@ Why these limits:
   floor max|M| max|v| keeps an arm whose M does not depend on q (Mdot = 0, e.g. one joint)
   from failing on round-off alone. A wrong C is off by O(1).
 * The torque floor max|M| max|v|^2 plays the same role for C v + G when both sides vanish.
+* Kinematics (1e-9). yourdfpy parses the URDF independently of urdfdom and composes the joint
+  transforms itself; both sides are a product of a few rotations, so they agree to ~1e-15
+  (measured on every registered arm). A joint axis, origin or locked joint handled wrongly on
+  the way to Pinocchio moves a link by O(its length). Locked joints sit at zero on both sides.
 
 Missing meshes never fail the check (the dynamics do not use them); they are listed.
 """
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+import pinocchio as pin
+import yourdfpy
 
 from .exceptions import CheckFailed, ParameterError
 from .model import Array, RobotModel
@@ -343,6 +353,33 @@ def _columns(model: RobotModel, q: Array, v: Array, a: Array) -> float:
     return _ratio(np.abs(M - M_rnea).max(), np.abs(M).max())
 
 
+@functools.lru_cache(maxsize=8)
+def _independent_urdf(path: str) -> yourdfpy.URDF:
+    """The URDF parsed by yourdfpy (kinematics only, no meshes)."""
+    return yourdfpy.URDF.load(path, build_scene_graph=True, load_meshes=False,
+                              build_collision_scene_graph=False, load_collision_meshes=False)
+
+
+def _kinematics(model: RobotModel, q: Array, v: Array, a: Array) -> float:
+    urdf = _independent_urdf(str(model.urdf_path))
+    cfg = {}
+    for joint, kind, name in zip(model.model.joints[1:], model.joint_types, model.joint_names):
+        i = joint.idx_q
+        cfg[name] = float(np.arctan2(q[i + 1], q[i])) if kind == "continuous" else float(q[i])
+    urdf.update_cfg(cfg)
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, q)
+    worst = 0.0
+    for frame_id, frame in enumerate(model.model.frames):
+        if frame.type != pin.FrameType.BODY or frame.name not in urdf.link_map:
+            continue
+        T = urdf.get_transform(frame_to=frame.name, frame_from=urdf.base_link)
+        placement = data.oMf[frame_id]
+        worst = max(worst, float(np.abs(T[:3, 3] - placement.translation).max()),
+                    float(np.abs(T[:3, :3] - placement.rotation).max()))
+    return worst
+
+
 IDENTITIES: tuple[_Identity, ...] = (
     _Identity("symmetry", "M symmetric", "max|M-M^T|/max|M|", ALGEBRAIC_TOL, _symmetry),
     _Identity("positive_definite", "M positive definite", "min eig(M)/max eig(M)", PD_TOL,
@@ -353,6 +390,8 @@ IDENTITIES: tuple[_Identity, ...] = (
               _round_trip),
     _Identity("columns", "M = rnea(q,0,e_i) - G", "max|error|/max|M|", ALGEBRAIC_TOL,
               _columns),
+    _Identity("kinematics", "FK = yourdfpy FK", "max|pose error| (m, rot.)", ALGEBRAIC_TOL,
+              _kinematics),
 )
 """The identities measured by :func:`check_robot`, in report order."""
 

@@ -165,3 +165,17 @@ def test_resolve_mesh_forms(tmp_path: Path) -> None:
     assert absent.missing and absent.candidates == tuple(d / "robot_pkg/none.dae" for d in dirs)
     remote = resolve_mesh("https://example.org/m.dae", urdf_dir, dirs)
     assert remote.missing and remote.candidates == ()
+
+
+def test_kinematics_cross_check_catches_a_wrong_model(tmp_path):
+    """Pinocchio's model of one URDF against yourdfpy reading a URDF whose elbow sits 10 cm
+    further out: the link frames disagree by 0.1 m, far above the 1e-9 limit."""
+    model = load_robot("twolink")
+    text = model.urdf_path.read_text().replace('<origin xyz="1.0 0 0" rpy="0 0 0"/>',
+                                               '<origin xyz="1.1 0 0" rpy="0 0 0"/>', 1)
+    moved = tmp_path / "moved.urdf"
+    moved.write_text(text)
+    model.urdf_path = moved
+    report = check_robot(model)
+    assert report.identity("kinematics").value > 0.09
+    assert not report.passed
