@@ -400,11 +400,13 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
+    tty = sys.stderr.isatty()
+
     def progress(label: str, fraction: float) -> None:
         if not args.quiet:
-            sys.stderr.write(f"\r[{int(100 * fraction):3d}%] {label:60.60s}")
-            if fraction >= 1:
-                sys.stderr.write("\n")
+            line = f"[{int(100 * fraction):3d}%] {label:60.60s}"
+            sys.stderr.write(f"\r{line}" + ("\n" if fraction >= 1 else "") if tty
+                             else f"{line.rstrip()}\n")
             sys.stderr.flush()
 
     outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,

@@ -92,21 +92,28 @@ class JointSpringParams(Params):
     owner = "environment.joint_spring"
     ke: tuple = param((10.0,), "nonneg", "N m/rad", "stiffness per joint (1 or nv values)")
     qe: tuple = param((), "any", "rad", "contact position per joint; () = home posture")
+    sign: str = param("restoring", doc="'paper': +ke (q - qe) as printed (pushes away from qe); "
+                      "'restoring': -ke (q - qe), a wall pushing back", choices=("paper",
+                                                                                 "restoring"))
 
 
 class JointSpring(Environment):
-    r""":math:`\tau_{ext,i} = k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0.
+    r""":math:`\tau_{ext,i} = \pm k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0.
 
-    The sign is the paper's, as printed (SPEC §5): the spring pushes away from qe.
+    ``sign="paper"`` is the paper's sign as printed (SPEC §5): the spring pushes away from qe
+    (the paper's experiment uses it). The default, ``"restoring"``, is a one-sided wall at qe that
+    pushes back: the paper's anti-restoring spring throws light joints (e.g. SO-100's wrist)
+    to hundreds of rad/s before any observer has converged.
     """
 
     name = "joint_spring"
-    description = "the paper's one-sided joint spring ke (q - qe) for q >= qe"
+    description = "one-sided joint spring ke (q - qe) for q >= qe (sign='paper': the paper's)"
     Params = JointSpringParams
 
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
-        self.ke = per_joint(self.params.ke, "ke", self.nv, self.Params.owner)
+        self.ke = per_joint(self.params.ke, "ke", self.nv, self.Params.owner) \
+            * (1.0 if self.params.sign == "paper" else -1.0)
         qe = self.params.qe
         if not qe:
             self.qe = model.home()

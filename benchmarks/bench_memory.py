@@ -41,6 +41,7 @@ from arbitrary_time.simulation import build_simulator
 out["imports"] = rss()
 robot, reference, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
 cfg = SimulationConfig(robot=robot, environment="joint_spring", reference=reference,
+                       environment_params={"sign": "paper"},
                        duration=duration)
 build_simulator(cfg.replace(duration=0.01)).run()
 out["warm-up (10 ms run)"] = rss()
@@ -65,6 +66,7 @@ from arbitrary_time.config import SimulationConfig
 from arbitrary_time.simulation import REFERENCE_CHUNK, build_simulator
 robot, reference, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
 cfg = SimulationConfig(robot=robot, environment="joint_spring", reference=reference,
+                       environment_params={"sign": "paper"},
                        duration=duration)
 build_simulator(cfg.replace(duration=0.01)).run()
 out = {}

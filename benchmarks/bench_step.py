@@ -103,6 +103,7 @@ def interleaved_min(fns: dict[str, Callable[[], float]], repeats: int) -> dict[s
 
 def config_for(robot: str, reference: str, duration: float, **kw) -> SimulationConfig:
     return SimulationConfig(robot=robot, environment="joint_spring", reference=reference,
+                            environment_params={"sign": "paper"},
                             duration=duration, **kw)
 
 
@@ -278,6 +279,7 @@ from arbitrary_time.config import SimulationConfig
 from arbitrary_time.simulation import simulate
 t1 = time.perf_counter()
 r = simulate(SimulationConfig(robot="twolink", environment="joint_spring", reference="paper",
+                              environment_params={{"sign": "paper"}},
                               q0=(3 * math.pi / 4, math.pi / 4), duration={duration!r}))
 t2 = time.perf_counter()
 print(json.dumps({{"import": t1 - t0, "simulate": t2 - t1, "status": r.status,

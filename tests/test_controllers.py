@@ -13,7 +13,7 @@ from arbitrary_time.metrics import settling_time, summarize
 from arbitrary_time.simulation import simulate
 
 PAPER = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4, math.pi / 4),
-                         environment_params={"qe": [0, 0]}, duration=3.2)
+                         environment_params={"qe": [0, 0], "sign": "paper"}, duration=3.2)
 
 # Oracle observer and no environment: tau_ext = 0 and s_o = v_F - 0 starts at 0, so v_F stays
 # exactly 0 and the closed loop is the ideal one, s_ec' = -Phi_e2(s_ec) (SPEC §9).
@@ -78,7 +78,8 @@ def test_panda_joint_spring_closed_loop(panda, offset):
     1e-2 only. Lemma 1's s_ec bound from |s_ec(0)| (1.12 s) is not met there: the
     1e-3-band settling time is 2.54 s.
     """
-    r = simulate(SimulationConfig(robot="panda", initial_offset=offset, duration=3.2),
+    r = simulate(SimulationConfig(robot="panda", initial_offset=offset, duration=3.2,
+                                  environment_params={"sign": "paper"}),
                  model=panda)
     t, e = r.t, tracking_error(r)
     assert settling_time(t, e, 1e-3) <= 3.0

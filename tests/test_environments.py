@@ -140,7 +140,7 @@ def test_default_contact_point_is_frame_at_home(twolink):
 
 def test_joint_spring_paper_value_and_sign(twolink):
     """SPEC §5: tau_ext(q(0) = (3pi/4, pi/4)) = (23.56, 7.85) N m, positive for q > q_e."""
-    env = make_environment("joint_spring", twolink, {"qe": [0.0, 0.0]})
+    env = make_environment("joint_spring", twolink, {"qe": [0.0, 0.0], "sign": "paper"})
     tau = env_torque(env, twolink, np.array([3 * math.pi / 4, math.pi / 4]), np.zeros(2))
     np.testing.assert_allclose(tau, [23.56, 7.85], atol=5e-3)  # the SPEC's printed digits
     np.testing.assert_allclose(tau, [7.5 * math.pi, 2.5 * math.pi], rtol=1e-15)
@@ -153,16 +153,17 @@ def test_joint_spring_paper_value_and_sign(twolink):
     ((0.0, 0.0), (0.0, 0.0)),  # at q_e exactly
 ])
 def test_joint_spring_elementwise_one_sided(twolink, q, expected):
-    env = make_environment("joint_spring", twolink, {"qe": [0.0, 0.0]})
+    env = make_environment("joint_spring", twolink, {"qe": [0.0, 0.0], "sign": "paper"})
     np.testing.assert_allclose(env_torque(env, twolink, np.array(q), np.ones(2)), expected,
                                rtol=1e-15, atol=0)
 
 
 def test_joint_spring_per_joint_stiffness_and_home_default(twolink, panda):
-    env = make_environment("joint_spring", twolink, {"ke": [5.0, 20.0], "qe": [0.1, -0.1]})
+    env = make_environment("joint_spring", twolink, {"ke": [5.0, 20.0], "qe": [0.1, -0.1],
+                                                    "sign": "paper"})
     np.testing.assert_allclose(env_torque(env, twolink, np.array([0.3, 0.0]), np.zeros(2)),
                                [5.0 * 0.2, 20.0 * 0.1], rtol=1e-14)
-    env = make_environment("joint_spring", panda, {})  # q_e = () means home
+    env = make_environment("joint_spring", panda, {"sign": "paper"})  # q_e = () means home
     home = panda.home()
     d = np.array([0.1, -0.1, 0.2, -0.2, 0.0, 0.05, -0.05])
     np.testing.assert_allclose(env_torque(env, panda, home + d, np.zeros(7)),
@@ -172,7 +173,7 @@ def test_joint_spring_per_joint_stiffness_and_home_default(twolink, panda):
 def test_joint_spring_on_continuous_joint(twolink_continuous):
     """The continuous joint's displacement is the wrapped angle of q ⊖ q_e."""
     m = twolink_continuous
-    env = make_environment("joint_spring", m, {"qe": [1.0, 0.0, 0.0]})
+    env = make_environment("joint_spring", m, {"qe": [1.0, 0.0, 0.0], "sign": "paper"})
 
     def q_of(a1, a2):
         return np.array([math.cos(a1), math.sin(a1), a2])

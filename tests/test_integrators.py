@@ -116,7 +116,7 @@ def test_continuous_joint_integrates_like_revolute_twin(twolink, twolink_continu
     assert b[0][0] ** 2 + b[0][1] ** 2 == pytest.approx(1.0, abs=1e-14)
 
 
-@pytest.mark.parametrize("env,params", [("joint_spring", {"qe": [0.0, 0.0]}),
+@pytest.mark.parametrize("env,params", [("joint_spring", {"qe": [0.0, 0.0], "sign": "paper"}),
                                         ("torque", {"profile": "impulse", "t0": 0.003,
                                                     "width": 0.004}),
                                         ("none", {})])

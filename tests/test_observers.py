@@ -110,7 +110,8 @@ def test_standalone_observer_reproduces_simulator(twolink, observer, params):
     the simulator gives the simulator's tau_ext_hat bit for bit (same model calls, same order).
     """
     cfg = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4, math.pi / 4),
-                           environment_params={"qe": [0, 0]}, duration=0.3, record_every=1,
+                           environment_params={"qe": [0, 0], "sign": "paper"}, duration=0.3,
+                           record_every=1,
                            observer=observer, observer_params=params)
     r = simulate(cfg, model=twolink)
     obs = make_observer(observer, twolink, cfg.control_period, params)

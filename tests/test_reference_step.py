@@ -200,6 +200,7 @@ RESIDUAL_SIGNALS = ("s_o", "u_bar", "tau_ext_hat", "alpha_o", "r_o", "e_vir")
 def runs(request):
     case = CASES[request.param]
     config = SimulationConfig(robot=case["robot"], environment="joint_spring",
+                              environment_params={"sign": "paper"},
                               reference=case["reference"], duration=DURATION, record_every=1,
                               q0=case["q0"])
     sim = build_simulator(config)

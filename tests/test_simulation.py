@@ -15,7 +15,8 @@ from arbitrary_time.simulation import DIVERGENCE_LIMIT, Fault, build_simulator, 
 H = 1e-4
 SHORT = SimulationConfig(robot="twolink", duration=0.05, record_every=1)  # 500 steps
 PAPER = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4, math.pi / 4),
-                         environment_params={"qe": [0, 0]}, duration=0.05, record_every=1)
+                         environment_params={"qe": [0, 0], "sign": "paper"}, duration=0.05,
+                         record_every=1)
 K = 137  # the faulty step
 
 

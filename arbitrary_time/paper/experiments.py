@@ -105,7 +105,8 @@ class RunOutput:
 def paper_config(duration: float) -> SimulationConfig:
     """The paper's 2-link experiment (Section IV): q(0) = (3π/4, π/4), qe = 0, paper reference."""
     return SimulationConfig(robot="twolink", reference="paper", q0=PAPER_Q0, duration=duration,
-                            environment="joint_spring", environment_params={"qe": [0.0, 0.0]})
+                            environment="joint_spring",
+                            environment_params={"qe": [0.0, 0.0], "sign": "paper"})
 
 
 def twolink_jobs(plan: Plan) -> list[Job]:
@@ -158,8 +159,9 @@ def robot_jobs(plan: Plan) -> list[Job]:
     """Panda and UR5 with the joint spring and with an end-effector plane contact."""
     jobs = []
     for robot, env, offset in ROBOT_RUNS:
+        params = {"sign": "paper"} if env == "joint_spring" else {}
         config = SimulationConfig(robot=robot, reference="sinusoid", environment=env,
-                                  duration=plan.robot_duration)
+                                  environment_params=params, duration=plan.robot_duration)
         if offset is not None:
             config = config.replace(initial_offset=offset)
         jobs.append(Job(robot_job_name(robot, env, offset), config))
