@@ -42,13 +42,6 @@ def substeps(control_period: float, plant_step: float | None) -> int:
 
 
 @njit(cache=True)
-def _stage(q, v, vs, a, c, q_out, v_out) -> None:
-    for i in range(v.shape[0]):
-        q_out[i] = q[i] + c * vs[i]
-        v_out[i] = v[i] + c * a[i]
-
-
-@njit(cache=True)
 def _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, dq_out, dv_out) -> None:
     for i in range(v.shape[0]):
         dq_out[i] = dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
@@ -125,9 +118,8 @@ class Plant:
         self.dt = float(dt)
         self._m = model.model
         self._d = model.model.createData()
-        nq, nv = model.nq, model.nv
-        self._qs = np.zeros(nq)
-        self._vs = [np.zeros(nv) for _ in range(4)]
+        nv = model.nv
+        self._vs = [np.zeros(nv) for _ in range(3)]
         self._dq = np.zeros(nv)
         self._dv = np.zeros(nv)
         self._tau_ext = np.zeros(nv)
@@ -187,37 +179,20 @@ class Plant:
     def _euler(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
         a = self.acceleration(t, q, v, tau)
         v += dt * a
-        self._move(q, v, dt, q)
-
-    def _move(self, q, v, dt, out) -> None:
-        if self.model.is_vector_space:
-            out[:] = q + dt * v
-        else:
-            out[:] = pin.integrate(self._m, q, dt * v)
+        q[:] = pin.integrate(self._m, q, dt * v)
 
     def _rk4(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
-        acc = self.acceleration
-        v2, v3, v4 = self._vs[1], self._vs[2], self._vs[3]
-        qs = self._qs
+        """RK4 on the manifold (q ⊕ δ by Pinocchio), the environment evaluated in Python."""
+        acc, m = self.acceleration, self._m
+        v2, v3, v4 = self._vs
         h2 = 0.5 * dt
         a1 = acc(t, q, v, tau)
-        if self.model.is_vector_space:
-            _stage(q, v, v, a1, h2, qs, v2)
-            a2 = acc(t + h2, qs, v2, tau)
-            _stage(q, v, v2, a2, h2, qs, v3)
-            a3 = acc(t + h2, qs, v3, tau)
-            _stage(q, v, v3, a3, dt, qs, v4)
-            a4 = acc(t + dt, qs, v4, tau)
-            _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, self._dq, self._dv)
-            _add(q, self._dq, q)
-        else:
-            m = self._m
-            v2[:] = v + h2 * a1
-            a2 = acc(t + h2, pin.integrate(m, q, h2 * v), v2, tau)
-            v3[:] = v + h2 * a2
-            a3 = acc(t + h2, pin.integrate(m, q, h2 * v2), v3, tau)
-            v4[:] = v + dt * a3
-            a4 = acc(t + dt, pin.integrate(m, q, dt * v3), v4, tau)
-            _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, self._dq, self._dv)
-            q[:] = pin.integrate(m, q, self._dq)
+        v2[:] = v + h2 * a1
+        a2 = acc(t + h2, pin.integrate(m, q, h2 * v), v2, tau)
+        v3[:] = v + h2 * a2
+        a3 = acc(t + h2, pin.integrate(m, q, h2 * v2), v3, tau)
+        v4[:] = v + dt * a3
+        a4 = acc(t + dt, pin.integrate(m, q, dt * v3), v4, tau)
+        _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, self._dq, self._dv)
+        q[:] = pin.integrate(m, q, self._dq)
         _add(v, self._dv, v)
