@@ -129,6 +129,7 @@ class Simulator:
                                   "simulation")
             names |= set(sig.recorded)
         self._blocks = blocks
+        self._recorded = (self.sim, *blocks.values())  # the order of the record buffers
 
     # ------------------------------------------------------------------------------------
     def run(self, progress: ProgressCallback | None = None,
@@ -150,12 +151,9 @@ class Simulator:
         t_all = self.t
         every = self.record_every
         n_rec = (self.n_steps + every - 1) // every
-        sources = [sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data,
-                   env.signals.data]
-        columns = [sig.recorded_columns() for sig in (sim, obs.signals, adm.signals,
-                                                      ctrl.signals, env.signals)]
-        records = [np.zeros((n_rec, c.size)) for c in columns]
-        sources_t, columns_t, records_t = tuple(sources), tuple(columns), tuple(records)
+        sources = tuple(sig.data for sig in self._recorded)
+        columns = tuple(sig.recorded_columns() for sig in self._recorded)
+        records = tuple(np.zeros((n_rec, c.size)) for c in columns)
         check = (sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
         check_names = ("plant", "observer", "admittance", "controller")
         fault_at = {f.step: f for f in faults}
@@ -200,7 +198,7 @@ class Simulator:
                 if which >= 0:
                     raise self._diverged(which, idx, check, check_names, k, t)
                 if k % every == 0:
-                    _record(sources_t, columns_t, records_t, rec)
+                    _record(sources, columns, records, rec)
                     rec += 1
                 if n_sub == 1:
                     plant_single(t, q, dq, tau, dt, (k + 1) * h, tau_ext)
@@ -265,9 +263,7 @@ class Simulator:
         idx = np.arange(n) * every
         q_d, dq_d, _ = self.reference.sample(self.t[idx])
         arrays: dict[str, np.ndarray] = {"t": self.t[idx], "q_d": q_d, "dq_d": dq_d}
-        sigs = [self.sim, self.observer.signals, self.admittance.signals,
-                self.controller.signals, self.environment.signals]
-        for sig, buf in zip(sigs, records):
+        for sig, buf in zip(self._recorded, records):
             arrays.update(sig.split(buf[:n]))
         meta = dict(self.metadata)
         meta.update({
