@@ -16,6 +16,7 @@ from .exceptions import (
     EXIT_OK,
     EXIT_USAGE,
     ArbitraryTimeError,
+    ClaimsFailed,
     ConfigError,
     ResultIOError,
     SimulationError,
@@ -153,6 +154,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
         "  atc-sim list | check | replay DIR"))
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     run = sub.add_parser("run", formatter_class=_Formatter, help="simulate one configuration",
@@ -181,7 +183,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
     paper.add_argument("--quick", action="store_true",
                        help="shortened horizons and sweep (seconds instead of minutes)")
     paper.add_argument("--workers", type=int, default=2, help="worker processes")
-    paper.add_argument("--quiet", action="store_true", help="no progress output")
+    paper.add_argument("--check", action="store_true",
+                       help="exit 7 when a claim fails (default: report it and exit 0)")
+    paper.add_argument("--quiet", action="store_true",
+                       help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
     replay = sub.add_parser("replay", formatter_class=_Formatter,
@@ -411,11 +416,14 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,
                         workers=args.workers)
-    print(f"report:  {outputs.report}")
-    print(f"metrics: {outputs.metrics}")
-    for name, path in outputs.figures.items():
-        print(f"figure:  {path}")
-    print("all claims PASS" if outputs.passed else "some claims FAIL (see the report)")
+    if not args.quiet:
+        print(f"report:  {outputs.report}")
+        print(f"metrics: {outputs.metrics}")
+        for name, path in outputs.figures.items():
+            print(f"figure:  {path}")
+    print("all claims PASS" if outputs.passed else f"some claims FAIL (see {outputs.report})")
+    if args.check and not outputs.passed:
+        raise ClaimsFailed("a claim of the reproduction failed", str(outputs.report))
     return EXIT_OK
 
 
@@ -471,7 +479,7 @@ def _normalize(argv: list[str]) -> list[str]:
     first = next((a for a in argv if a != "--debug"), None)
     if first is None:
         return argv + ["paper"]
-    if first in SUBCOMMANDS or first in ("-h", "--help"):
+    if first in SUBCOMMANDS or first in ("-h", "--help", "--version"):
         return argv
     return ["run", *argv]
 
@@ -482,6 +490,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in argv
     try:
         args = get_argument_parser().parse_args(argv)
+        if args.version:
+            from . import __version__
+
+            print(f"atc-sim (arbitrary-time) {__version__}")
+            return EXIT_OK
         return COMMANDS[args.command](args)
     except ArbitraryTimeError as exc:
         if debug:

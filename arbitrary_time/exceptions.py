@@ -10,6 +10,7 @@ EXIT_BAD_INPUT = 3
 EXIT_DIVERGED = 4
 EXIT_IO = 5
 EXIT_CHECK_FAILED = 6
+EXIT_CLAIMS_FAILED = 7  # a judged claim FAILED and --check was given
 EXIT_INTERRUPTED = 130
 
 
@@ -128,3 +129,9 @@ class CheckFailed(ArbitraryTimeError):
     """`atc-sim check` found a model whose dynamics identities do not hold."""
 
     exit_code = EXIT_CHECK_FAILED
+
+
+class ClaimsFailed(ArbitraryTimeError):
+    """A judged claim failed and ``--check`` asked for a non-zero exit (paper, study, certify)."""
+
+    exit_code = EXIT_CLAIMS_FAILED

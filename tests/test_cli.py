@@ -17,6 +17,7 @@ from arbitrary_time.cli import main
 from arbitrary_time.exceptions import (
     EXIT_BAD_INPUT,
     EXIT_CHECK_FAILED,
+    EXIT_CLAIMS_FAILED,
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
     EXIT_IO,
@@ -255,10 +256,39 @@ def test_replay_of_a_corrupt_recording(tmp_path, capsys):
     assert not (tmp_path / "r.html").exists()
 
 
-def test_paper_quick_in_process(tmp_path, capsys):
-    code, out, err = run_cli(["paper", "--quick", "--quiet", "--out", str(tmp_path)], capsys)
-    assert code == EXIT_OK, err
-    assert "report:" in out and (tmp_path / "report.md").is_file()
+def test_paper_quick_check_exit_code_follows_the_verdict(tmp_path, capsys):
+    code, out, err = run_cli(["paper", "--quick", "--quiet", "--check", "--out", str(tmp_path)],
+                             capsys)
+    passed = json.loads((tmp_path / "metrics.json").read_text())["passed"]
+    assert code == (EXIT_OK if passed else EXIT_CLAIMS_FAILED), err
+    verdict = "all claims PASS" if passed else "some claims FAIL"
+    assert out.strip().splitlines() == [verdict + ("" if passed else
+                                                   f" (see {tmp_path / 'report.md'})")]
+
+
+@pytest.mark.parametrize("passed", [True, False])
+@pytest.mark.parametrize("check", [True, False])
+def test_paper_exit_code_and_quiet_verdict(passed, check, tmp_path, capsys, monkeypatch):
+    import arbitrary_time.paper as paper
+
+    def fake_run_paper(out_dir, **_):
+        return paper.PaperOutputs(out_dir / "report.md", out_dir / "metrics.json", {}, passed)
+
+    monkeypatch.setattr(paper, "run_paper", fake_run_paper)
+    code, out, err = run_cli(["paper", "--quiet", *(["--check"] * check), "--out",
+                              str(tmp_path)], capsys)
+    assert code == (EXIT_CLAIMS_FAILED if check and not passed else EXIT_OK)
+    assert ("all claims PASS" if passed else "some claims FAIL") in out
+    assert "report:" not in out  # --quiet keeps only the verdict
+    if code == EXIT_CLAIMS_FAILED:
+        assert_one_line_error(err)
+
+
+def test_version(capsys):
+    from arbitrary_time import __version__
+
+    code, out, _ = run_cli(["--version"], capsys)
+    assert code == EXIT_OK and __version__ in out
 
 
 # --------------------------------------------------------------------------------------------
