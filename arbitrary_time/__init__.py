@@ -1,4 +1,26 @@
-"""arbitrary-time: sensorless interaction control with arbitrary convergence time."""
+"""arbitrary-time: sensorless interaction control with arbitrary convergence time.
+
+The force observer, admittance model and sliding-mode controller of Yang, Hua and Li (IEEE
+TCAS-II 69(4), 2022) on Pinocchio dynamics, for any URDF arm. A guided tour:
+
+* ``simulate(SimulationConfig(...))`` runs one closed loop and returns a ``SimulationResult``
+  (named arrays + metadata; ``result.save(folder)``). ``config.SimulationConfig`` lists every
+  setting; ``atc-sim run --help`` shows the same ones as flags.
+* ``load_robot(name_or_urdf)`` gives a ``RobotModel``; ``robot.terms(q, dq)`` returns M, C, G and
+  the momentum p of Eq. (1).
+* The blocks, each registered by name, parameterized by a frozen ``Params`` class and usable
+  on their own (``update``) or in the simulator (``step``):
+  ``observers`` (``OBSERVERS``: the paper's Eqs. 5-14, the classical momentum observer),
+  ``controllers`` (``CONTROLLERS``: Eq. 15, the predefined-time SMC of Fig. 5, computed-torque
+  PD; ``AdmittanceModel`` for Eq. 2), ``environments`` (``ENVIRONMENTS``: the true external
+  torque) and ``references`` (desired trajectories).
+* ``functions`` holds the stabilizing functions (Φ, Φe1, Lemma 1's bound); ``metrics`` the
+  settling-time measurements; ``paper`` the reproduction of Section IV (``atc-sim paper``).
+* Every error is an ``ArbitraryTimeError`` (``exceptions``).
+
+How the code reads the paper, gap by gap: ``docs/paper-notes.md`` in the source repository
+(cited as ``paper-notes §N``).
+"""
 
 from __future__ import annotations
 

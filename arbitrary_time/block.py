@@ -9,6 +9,8 @@ from .exceptions import ConfigError, ParameterError
 from .model import RobotModel
 from .parameters import Params
 
+ParamsInput = Params | Mapping[str, Any] | None  # validated Params, a plain mapping, or defaults
+
 T = TypeVar("T")
 
 
@@ -23,8 +25,10 @@ class Block:
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     Params: ClassVar[type[Params]] = Params
+    #: an instance of the block's own ``Params`` subclass (typed Any: its fields vary per block)
+    params: Any
 
-    def __init__(self, model: RobotModel, params: Params | Mapping[str, Any] | None = None) -> None:
+    def __init__(self, model: RobotModel, params: ParamsInput = None) -> None:
         self.model = model
         self.nv = model.nv
         self.params = params if isinstance(params, Params) else self.Params.from_mapping(params)
@@ -37,7 +41,7 @@ class PeriodicBlock(Block):
     """A discrete-time block run once per control period h [s]."""
 
     def __init__(self, model: RobotModel, control_period: float,
-                 params: Params | Mapping[str, Any] | None = None) -> None:
+                 params: ParamsInput = None) -> None:
         if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) \
                 or not math.isfinite(control_period) or control_period <= 0:
             raise ParameterError("control_period", control_period, "a finite number > 0 [s]",

@@ -9,7 +9,7 @@ import time
 import tomllib
 import traceback
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, NoReturn, Sequence
 
 from .exceptions import (
     EXIT_INTERRUPTED,
@@ -34,7 +34,7 @@ class UsageError(ArbitraryTimeError):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse would print usage and exit(2)
+    def error(self, message: str) -> NoReturn:  # argparse would print usage and exit(2)
         raise UsageError(message, f"see '{self.prog} --help'")
 
 
@@ -373,11 +373,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
     print("rate sources (observer arbitrary_time, --rate-source):")
     for name, source in RATE_SOURCES.items():
         print(f"  {name:20s} {source.description}")
-    sections = [("observers (--observer-param)", OBSERVERS),
-                ("controllers (--controller-param)", CONTROLLERS),
-                ("admittance (--admittance-param)", {"admittance": AdmittanceModel}),
-                ("environments (--env-param)", ENVIRONMENTS),
-                ("references (--reference-param)", REFERENCES)]
+    sections: list[tuple[str, Mapping[str, Any]]] = [
+        ("observers (--observer-param)", OBSERVERS),
+        ("controllers (--controller-param)", CONTROLLERS),
+        ("admittance (--admittance-param)", {"admittance": AdmittanceModel}),
+        ("environments (--env-param)", ENVIRONMENTS),
+        ("references (--reference-param)", REFERENCES)]
     for title, registry in sections:
         print(f"{title}:")
         for name, cls in registry.items():

@@ -27,7 +27,8 @@ ENV_PRESCRIBED = 2
 @njit(cache=True)
 def env_kernel_torque(kind, t, q, a, b, c, out) -> None:
     """The compiled environments: none; joint spring (qe = a, ke = b); prescribed torque
-    (value = a, c = [profile 0/1/2 = constant/step/impulse, t0, width])."""
+    (value = a, c = [profile 0/1/2 = constant/step/impulse, t0, width]).
+    """
     n = out.shape[0]
     if kind == ENV_JOINT_SPRING:
         for i in range(n):
@@ -87,7 +88,7 @@ class NoContact(Environment):
 
 
 class JointSpringParams(Params):
-    """The paper's environment (SPEC §5); qe = () means the robot's home posture."""
+    """The paper's environment (paper-notes §4); qe = () means the robot's home posture."""
 
     owner = "environment.joint_spring"
     ke: tuple = param((10.0,), "nonneg", "N m/rad", "stiffness per joint (1 or nv values)")
@@ -100,7 +101,7 @@ class JointSpringParams(Params):
 class JointSpring(Environment):
     r""":math:`\tau_{ext,i} = \pm k_e (q_i - q_{e,i})` if :math:`q_i \ge q_{e,i}`, else 0.
 
-    ``sign="paper"`` is the paper's sign as printed (SPEC §5): the spring pushes away from qe
+    ``sign="paper"`` is the paper's sign as printed (paper-notes §4): the spring pushes away from qe
     (the paper's experiment uses it). The default, ``"restoring"``, is a one-sided wall at qe that
     pushes back: the paper's anti-restoring spring throws light joints (e.g. SO-100's wrist)
     to hundreds of rad/s before any observer has converged.
@@ -222,11 +223,11 @@ class PrescribedTorque(Environment):
         self.value = per_joint(self.params.torque, "torque", self.nv, self.Params.owner)
         p = self.params
         profile = ("constant", "step", "impulse").index(p.profile)
-        self.kernel = (ENV_PRESCRIBED, self.value, self.value,
-                       np.array([profile, p.t0, p.width], dtype=float))
+        self._timing = np.array([profile, p.t0, p.width], dtype=float)
+        self.kernel = (ENV_PRESCRIBED, self.value, self.value, self._timing)
 
     def torque(self, t, q, dq, out) -> None:
-        env_kernel_torque(*self.kernel[:1], t, q, *self.kernel[1:], out)
+        env_kernel_torque(ENV_PRESCRIBED, t, q, self.value, self.value, self._timing, out)
 
 
 ENVIRONMENTS: dict[str, type[Environment]] = {

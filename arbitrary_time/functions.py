@@ -1,4 +1,4 @@
-r"""Arbitrary-time and predefined-time stabilizing functions (SPEC §1-§2, §9-§10).
+r"""Arbitrary-time and predefined-time stabilizing functions (paper-notes §1, §2, §9, §10).
 
 All functions are compiled with numba, take and return float64 numpy arrays and never emit a
 NaN or a floating-point warning: the origin is guarded and ``exp`` is clipped at ``EXP_CLIP``.
@@ -55,7 +55,7 @@ def phi_into(x: np.ndarray, T: float, rho: float, out: np.ndarray) -> None:
 
 
 def phi(x: np.ndarray, T: float, rho: float) -> np.ndarray:
-    r"""Vector arbitrary-time function :math:`\Phi(x; T, \rho)` of SPEC §1 (a new array)."""
+    r"""Vector arbitrary-time function :math:`\Phi(x; T, \rho)` of paper-notes §1 (a new array)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     out = np.empty_like(x)
     phi_into(x, T, rho, out)
@@ -90,7 +90,7 @@ def f_scalar_prime(e: float, T: float, rho: float) -> float:
 
 def singularity_coefficients(T: float, rho: float, band: float,
                              variant: str = "paper") -> tuple[float, float]:
-    r"""Coefficients :math:`k_1, k_2` of the polynomial branch of :math:`\Phi_{e1}` (SPEC §9).
+    r"""Coefficients :math:`k_1, k_2` of :math:`\Phi_{e1}`'s polynomial branch (paper-notes §9).
 
     ``"paper"``: :math:`\zeta = f(\varphi)`, :math:`k_1 = \zeta(2-\rho)/\varphi`,
     :math:`k_2 = \zeta(\rho-1)/\varphi^2` (continuous at :math:`|e| = \varphi`).
@@ -109,7 +109,7 @@ def singularity_coefficients(T: float, rho: float, band: float,
 @njit(cache=True)
 def phi_e1_into(e: np.ndarray, T: float, rho: float, band: np.ndarray, k1: np.ndarray,
                 k2: np.ndarray, out: np.ndarray, slope: np.ndarray) -> None:
-    r"""Per-joint singularity-avoiding surface term :math:`\Phi_{e1}` and its slope (SPEC §9).
+    r"""Per-joint singularity-avoiding :math:`\Phi_{e1}` and its slope (paper-notes §9).
 
     .. math:: \Phi_{e1,i} = f(e_i) \text{ if } |e_i| > \varphi_i, \quad
               k_{1i} e_i + k_{2i}\,\mathrm{sign}(e_i)\, e_i^2 \text{ otherwise}
@@ -142,7 +142,7 @@ def phi_e1(e: np.ndarray, T: float, rho: float, band: float | np.ndarray,
 
 @njit(cache=True)
 def predefined_phi_into(x: np.ndarray, T: float, eta: float, out: np.ndarray) -> None:
-    r"""Predefined-time function of [13] (SPEC §10), elementwise.
+    r"""Predefined-time function of [13] (paper-notes §10), elementwise.
 
     .. math:: \Phi(x) = \frac{\pi}{\eta T}\left(\mathrm{sig}(x)^{1-\eta/2}
               + \mathrm{sig}(x)^{1+\eta/2}\right)
@@ -173,7 +173,7 @@ def settling_time_bound(v0: float, T: float, rho: float) -> float:
 
 
 def exact_phi_flow(x: np.ndarray, h: float, T: float, rho: float) -> np.ndarray:
-    r"""Exact solution of :math:`\dot x = -\Phi(x; T, \rho)` after h seconds (SPEC §2).
+    r"""Exact solution of :math:`\dot x = -\Phi(x; T, \rho)` after h seconds (paper-notes §2).
 
     .. math:: V_{k+1} = [-\ln \min(1, e^{-V_k^\rho} + h/T)]^{1/\rho},\quad x_{k+1} = x_k V_{k+1}/V_k
     """

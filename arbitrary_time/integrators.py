@@ -8,6 +8,8 @@ continuous) the RK4 update below is exactly classical RK4 in joint coordinates.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import pinocchio as pin
 from numba import njit
@@ -128,6 +130,7 @@ class Plant:
         kernel = environment.kernel
         #: True when step() also returns τ_ext at the new state (saves the loop one call).
         self.provides_tau_ext = False
+        self.single_step: Callable[..., None]
         if method != "rk4":
             self.single_step = self._euler
         elif kernel is not None and model.is_vector_space:

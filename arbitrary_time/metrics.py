@@ -108,7 +108,8 @@ def switch_mask(result: SimulationResult, window: float = SWITCH_WINDOW) -> np.n
 
 def bound_for(result: SimulationResult, quantity: str) -> tuple[float | None, str]:
     """The designed bound of ``quantity`` [s] and how it is obtained (None: the run's laws
-    have no finite-time bound for it, e.g. the momentum observer's force error)."""
+    have no finite-time bound for it, e.g. the momentum observer's force error).
+    """
     key = "s_o" if quantity == "force_error" else quantity
     bound = designed_bounds(result).get(key)
     if bound is None:
@@ -168,12 +169,14 @@ def first_entry(t: np.ndarray, norm: np.ndarray, band: float) -> float | None:
 
 
 def max_or_none(x: np.ndarray) -> float | None:
+    """The largest element as a float, or None for an empty array."""
     return float(np.max(x)) if x.size else None
 
 
 def summarize(result: Any) -> dict[str, Any]:
     """Every measurable error of a run against its band and bound (see :func:`measure`),
-    plus the peak torque [N m] (None for an empty run). JSON-ready."""
+    plus the peak torque [N m] (None for an empty run). JSON-ready.
+    """
     wanted = {"e1": "e1", "s_ec": "s_ec", "force_error": "tau_ext_hat", "e_vir": "e_vir"}
     settling = {q: measure(result, q) for q, key in wanted.items() if key in result}
     tau = result["tau"]

@@ -46,7 +46,7 @@ class DynamicsTerms(NamedTuple):
 
     @property
     def p(self) -> Array:
-        """Generalized momentum :math:`p = M \\dot q`, shape (nv,) [kg m^2/s]."""
+        r"""Generalized momentum :math:`p = M \dot q`, shape (nv,) [kg m^2/s]."""
         return self.M @ self.v
 
 

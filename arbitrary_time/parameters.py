@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Mapping, dataclass_transform
 
 import numpy as np
 
@@ -50,6 +50,7 @@ def _check_number(owner: str, name: str, value: Any, check: str) -> float:
     return float(value)
 
 
+@dataclass_transform(frozen_default=True)  # fields: param(default, ...) is their default
 @dataclasses.dataclass(frozen=True)
 class Params:
     """Base of every parameter set; subclasses declare fields with :func:`param`."""

@@ -79,7 +79,7 @@ class JointSinusoid(Reference):
 
 
 class PaperSinusoidParams(SinusoidParams):
-    """SPEC §6: q1d = 0.5 sin(0.35π t), q2d = 0.5 sin(0.2π t) about q = 0."""
+    """paper-notes §5: q1d = 0.5 sin(0.35π t), q2d = 0.5 sin(0.2π t) about q = 0."""
 
     owner = "reference.paper"
     amplitude: tuple = param((0.5, 0.5), "nonneg", "rad", "amplitude per joint")
@@ -89,7 +89,7 @@ class PaperSinusoidParams(SinusoidParams):
 
 
 class PaperSinusoid(JointSinusoid):
-    """The paper's desired trajectories for the 2-link arm (SPEC §6)."""
+    """The paper's desired trajectories for the 2-link arm (paper-notes §5)."""
 
     name = "paper"
     description = "the paper's q_d = (0.5 sin 0.35πt, 0.5 sin 0.2πt) (2-joint arms)"

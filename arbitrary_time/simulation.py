@@ -1,13 +1,13 @@
-"""The closed loop: plant + environment + observer + admittance + controller, stepped at h.
+r"""The closed loop: plant + environment + observer + admittance + controller, stepped at h.
 
 One control step k at :math:`t_k = k h`, as a digital controller runs it:
 
-1. measure :math:`q_k, \\dot q_k` (plus optional sensor noise) and compute M, C, G;
+1. measure :math:`q_k, \dot q_k` (plus optional sensor noise) and compute M, C, G;
 2. the observer advances over the period that ended, using the torque applied in it;
 3. the admittance model reshapes :math:`q_d(t_k)` into :math:`q_r`; the controller returns
-   :math:`\\tau_k` (saturated if limits are set);
+   :math:`\tau_k` (saturated if limits are set);
 4. every value is checked (non-finite or above 1e10 raises SimulationDiverged), then recorded;
-5. the plant is integrated over the period with :math:`\\tau_k` held.
+5. the plant is integrated over the period with :math:`\tau_k` held.
 """
 
 from __future__ import annotations
@@ -319,6 +319,7 @@ def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None
         model: an already loaded robot (must match ``config.robot``), to skip reloading.
         progress: called as ``progress(step, n_steps)`` about 200 times per run.
         faults: fault injections for tests (see :class:`Fault`).
+        **overrides: configuration fields replacing those of ``config``.
 
     Raises:
         SimulationDiverged, SimulationInterrupted: with the steps before it in ``.result``.

@@ -63,7 +63,7 @@ except ImportError as exc:  # the table rows are skipped, not the script
     MUJOCO_ERROR = str(exc)
 
 ROBOTS = (("twolink", "paper"), ("panda", "sinusoid"))
-# paper parameters (SPEC §11)
+# paper parameters (paper-notes §11)
 T_O1 = T_O2 = 1.0
 RHO_O1 = RHO_O2 = 1 / 3
 BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, IOTA_O = 0.1, 0.999, 0.09, 470.0, 0.65, 1e-3
@@ -273,7 +273,8 @@ def numpy_run(sim: Simulator, plant) -> dict[str, np.ndarray]:
 
 def mujoco_floor_us(sim: Simulator, m) -> float:
     """MuJoCo RK4 plus the Pinocchio M, C, G calls and nothing else [µs per step]: what
-    theirs would cost with an infinitely fast controller (spring held, no callback)."""
+    theirs would cost with an infinitely fast controller (spring held, no callback).
+    """
     robot = sim.model
     pm, pd = robot.model, robot.model.createData()
     crba, cor, grav = pin.crba, pin.computeCoriolisMatrix, pin.computeGeneralizedGravity

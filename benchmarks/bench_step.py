@@ -118,7 +118,8 @@ def ours_us(sim: Simulator) -> float:
 
 def floor_us(sim: Simulator) -> float:
     """The bare Pinocchio calls of one step (crba, C, G + 4 aba), same robot and step count
-    [µs per step]. Two Data objects, like the simulator (dynamics terms and plant)."""
+    [µs per step]. Two Data objects, like the simulator (dynamics terms and plant).
+    """
     m = sim.model.model
     d, d_plant = m.createData(), m.createData()
     q = np.array(sim.q0, dtype=float)

@@ -169,7 +169,8 @@ def test_resolve_mesh_forms(tmp_path: Path) -> None:
 
 def test_kinematics_cross_check_catches_a_wrong_model(tmp_path):
     """Pinocchio's model of one URDF against yourdfpy reading a URDF whose elbow sits 10 cm
-    further out: the link frames disagree by 0.1 m, far above the 1e-9 limit."""
+    further out: the link frames disagree by 0.1 m, far above the 1e-9 limit.
+    """
     model = load_robot("twolink")
     text = model.urdf_path.read_text().replace('<origin xyz="1.0 0 0" rpy="0 0 0"/>',
                                                '<origin xyz="1.1 0 0" rpy="0 0 0"/>', 1)

@@ -16,7 +16,7 @@ PAPER = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4
                          environment_params={"qe": [0, 0], "sign": "paper"}, duration=3.2)
 
 # Oracle observer and no environment: tau_ext = 0 and s_o = v_F - 0 starts at 0, so v_F stays
-# exactly 0 and the closed loop is the ideal one, s_ec' = -Phi_e2(s_ec) (SPEC §9).
+# exactly 0 and the closed loop is the ideal one, s_ec' = -Phi_e2(s_ec) (paper-notes §9).
 IDEAL = dict(robot="twolink", environment="none", observer_params={"rate_source": "oracle"},
              record_every=1)
 
@@ -35,7 +35,7 @@ def paper_run():
 
 
 def test_paper_twolink_tracking_settles_before_tec1_plus_tec2(paper_run):
-    """|q - q_r| < 1e-3 rad before T_ec1 + T_ec2 = 3 s and stays (SPEC §12: ~1.26 s)."""
+    """|q - q_r| < 1e-3 rad before T_ec1 + T_ec2 = 3 s and stays (paper-notes §12: ~1.26 s)."""
     r = paper_run
     t, e = r.t, tracking_error(r)
     assert settling_time(t, e, 1e-3) <= 3.0
@@ -47,8 +47,9 @@ def test_paper_twolink_force_estimate_after_to1_plus_to2(paper_run):
     """|tau_hat - tau_ext| < 2e-3 N m after T_o1 + T_o2 = 2 s.
 
     The estimate chatters at ~alpha_o h ~ 1e-4 and has blips where a joint crosses q_e (the
-    one-sided spring's rate jumps by ke q'; SPEC §5). Measured peak 9.8e-4 N m; 2e-3 is 2x
-    that and 0.01 % of |tau_ext(0)| = 24.8 N m (SPEC §12 reports 3e-5 to 6e-4 with the oracle).
+    one-sided spring's rate jumps by ke q'; paper-notes §4). Measured peak 9.8e-4 N m; 2e-3 is 2x
+    that and 0.01 % of |tau_ext(0)| = 24.8 N m (paper-notes §12 reports 3e-5 to 6e-4 with the
+    oracle).
     """
     r = paper_run
     t = r.t
@@ -58,7 +59,9 @@ def test_paper_twolink_force_estimate_after_to1_plus_to2(paper_run):
 
 def test_paper_twolink_meets_every_designed_bound(paper_run):
     """s_o within T_o2, e_vir within T_o1 + T_o2, s_ec within Lemma 1 from |s_ec(0)|, e1 within
-    T_ec1 + T_ec2, each at the bands of metrics.summarize (SPEC §11 predicts 1.36 s for s_ec)."""
+    T_ec1 + T_ec2, each at the bands of metrics.summarize (paper-notes §11 predicts 1.36 s for
+    s_ec).
+    """
     s = summarize(paper_run)["settling"]
     assert set(s) == {"e1", "s_ec", "force_error", "e_vir"}
     for key, row in s.items():
@@ -74,8 +77,8 @@ def test_panda_joint_spring_closed_loop(panda, offset):
     0.05). Force: < 5e-3 N m after 2 s (measured 2.3e-3 and 2.1e-3; seven joints cross q_e).
     The wrist is very light (dq_7 peaks near 40 rad/s before the observer converges), and
     after convergence the observer's alpha_o h chatter, multiplied by its large M^{-1}, holds
-    |s_ec| near 1e-3..3e-3 (Phi_e2(s) = M^{-1} (tau_ext - v_F), SPEC §9): we bound the tail at
-    1e-2 only. Lemma 1's s_ec bound from |s_ec(0)| (1.12 s) is not met there: the
+    |s_ec| near 1e-3..3e-3 (Phi_e2(s) = M^{-1} (tau_ext - v_F), paper-notes §9): we bound the
+    tail at 1e-2 only. Lemma 1's s_ec bound from |s_ec(0)| (1.12 s) is not met there: the
     1e-3-band settling time is 2.54 s.
     """
     r = simulate(SimulationConfig(robot="panda", initial_offset=offset, duration=3.2,
@@ -117,7 +120,8 @@ def test_ideal_loop_sliding_variable_follows_lemma1():
 def test_predefined_time_smc_ideal_loop_closed_form():
     """s = e2 + lam e1 obeys s' = -Phi_pt(s) per joint: it enters |s| < b at
     (2 Tc/pi)(atan|s0|^(eta/2) - atan b^(eta/2)) <= Tc. 5 ms slack (50 periods) for the hold
-    error; measured difference < 1 ms."""
+    error; measured difference < 1 ms.
+    """
     Tc, eta, b = 1.5, 1 / 3, 1e-3
     r = simulate(SimulationConfig(controller="predefined_time", duration=1.6, **IDEAL))
     t, s = r.t, r["s_ec"]
@@ -133,7 +137,8 @@ def test_predefined_time_smc_ideal_loop_closed_form():
 
 def test_predefined_time_smc_paper_setting_within_tc():
     """In the paper's setting (observer converging meanwhile) s_ec still settles within
-    T_c = 1.5 s (band 1e-3; measured 0.65 s) and stays there to the end."""
+    T_c = 1.5 s (band 1e-3; measured 0.65 s) and stays there to the end.
+    """
     r = simulate(PAPER, controller="predefined_time", duration=1.8)
     s = settling_time(r.t, r["s_ec"], 1e-3)
     assert s is not None and s <= 1.5
@@ -142,7 +147,8 @@ def test_predefined_time_smc_paper_setting_within_tc():
 def test_computed_torque_pd_exponential_closed_form():
     """Computed-torque PD with kp = 100, kd = 20: e'' + 20 e' + 100 e = 0 per joint, so
     e(t) = (e0 + (e0' + 10 e0) t) exp(-10 t). Tolerance 5e-4 |e0| (measured 1.6e-4 |e0|: the
-    O(h) hold error)."""
+    O(h) hold error).
+    """
     r = simulate(SimulationConfig(controller="computed_torque", duration=1.0, **IDEAL))
     t = r.t[:, None]
     e = r["e1"]
@@ -154,7 +160,7 @@ def test_computed_torque_pd_exponential_closed_form():
 def test_arbitrary_time_smc_variants_agree():
     """The paper and C1 coefficients differ only inside the band |e1| <= 1e-3 rad.
 
-    SPEC §9 says the closed-loop difference is below 1e-6 rad; measured, it peaks at
+    paper-notes §9 says the closed-loop difference is below 1e-6 rad; measured, it peaks at
     5.5e-5 rad near t = 1.1 s, when e1_2 enters the band while s_ec is still nonzero, and
     falls to ~1e-6 rad once both joints sit in the band (9e-7 after 1.6 s). We check
     < 1e-4 overall, exact equality before any joint enters the band, and < 2e-6 after 1.6 s.

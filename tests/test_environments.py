@@ -64,7 +64,8 @@ def test_spring_contact_is_jacobian_transpose_force(request, rng, robot):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_plane_contact_is_jacobian_transpose_force(request, rng, robot):
     """kind = plane: f = max(0, k d + c d') n with depth d = (x0 - x) . n > 0 (d' = -x'.n);
-    no force once the frame is outside the wall."""
+    no force once the frame is outside the wall.
+    """
     model = request.getfixturevalue(robot)
     k, c = 1500.0, 20.0
     for _ in range(5):
@@ -99,7 +100,8 @@ def _fd_gradient(model, q, U):
 def test_contact_torque_is_minus_potential_gradient(request, rng, robot):
     """With damping 0 both contacts are conservative: tau = -dU/dq with
     U = k/2 |x(q) - x0|^2 (spring) and U = k/2 max(0, d(q))^2 (plane). Central differences of
-    U at DELTA = 1e-6: rounding ~ eps U / DELTA ~ 1e-9 N m, truncation ~1e-10."""
+    U at DELTA = 1e-6: rounding ~ eps U / DELTA ~ 1e-9 N m, truncation ~1e-10.
+    """
     model = request.getfixturevalue(robot)
     k = 1000.0
     fid = make_environment("contact", model, {}).frame_id
@@ -139,10 +141,10 @@ def test_default_contact_point_is_frame_at_home(twolink):
 
 
 def test_joint_spring_paper_value_and_sign(twolink):
-    """SPEC §5: tau_ext(q(0) = (3pi/4, pi/4)) = (23.56, 7.85) N m, positive for q > q_e."""
+    """paper-notes §4: tau_ext(q(0) = (3pi/4, pi/4)) = (23.56, 7.85) N m, positive for q > q_e."""
     env = make_environment("joint_spring", twolink, {"qe": [0.0, 0.0], "sign": "paper"})
     tau = env_torque(env, twolink, np.array([3 * math.pi / 4, math.pi / 4]), np.zeros(2))
-    np.testing.assert_allclose(tau, [23.56, 7.85], atol=5e-3)  # the SPEC's printed digits
+    np.testing.assert_allclose(tau, [23.56, 7.85], atol=5e-3)  # the digits of paper-notes §4
     np.testing.assert_allclose(tau, [7.5 * math.pi, 2.5 * math.pi], rtol=1e-15)
 
 

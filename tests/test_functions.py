@@ -1,4 +1,4 @@
-"""Unit tests of the stabilizing functions (SPEC §1-§2, §9-§10) against closed forms."""
+"""Unit tests of the stabilizing functions (paper-notes §1, §2, §9, §10) against closed forms."""
 
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def test_fixed_step_flow_meets_lemma1(rho, x0, method):
 
     Band: near 0, Phi ~ c |x|^(1-rho) x/|x| with c = 1/(Ta rho). An explicit step overshoots
     0 only once h c |x|^(-rho) > 1, i.e. inside |x| < (h c)^(1/rho), and its limit cycle sits
-    at (h c / 2)^(1/rho) (SPEC §13.2); we allow (2 h c)^(1/rho), which shrinks like
+    at (h c / 2)^(1/rho) (paper-notes §13); we allow (2 h c)^(1/rho), which shrinks like
     h^(1/rho). Timing: the exact flow needs Ta (1 - exp(-B^rho)) ~ 2h/rho to cross the band
     B, so the measured entry may precede the bound by a few h/rho (measured: Euler <= 4.9 h/rho,
     RK4 <= 2 h/rho) and may not exceed it (Lemma 1's upper bound, one step of slack).
@@ -196,16 +196,16 @@ def test_vector_phi_of_one_element_is_scalar_f():
 
 
 def test_f_prime_matches_finite_difference():
-    """f' from SPEC §2 against a central difference (relative step 1e-6: error ~1e-10)."""
+    """f' from paper-notes §2 against a central difference (relative step 1e-6: error ~1e-10)."""
     for e in (-2.0, -0.01, 3e-3, 0.4, 5.0):
         d = 1e-6 * abs(e)
         fd = (f_scalar(e + d, T_A, RHO) - f_scalar(e - d, T_A, RHO)) / (2 * d)
         assert f_scalar_prime(e, T_A, RHO) == pytest.approx(fd, rel=1e-7)
 
 
-# --- Phi_e1 (SPEC §9) ---------------------------------------------------------------------
+# --- Phi_e1 (paper-notes §9) ---------------------------------------------------------------------
 def test_singularity_coefficients_match_spec_table():
-    """SPEC §9 table (Tec1 = 1.5, rho = 1/3, phi = 1e-3), to the digits it prints."""
+    """paper-notes §9 table (Tec1 = 1.5, rho = 1/3, phi = 1e-3), to the digits it prints."""
     assert f_scalar(BAND, T_A, RHO) == pytest.approx(0.022103, abs=5e-7)
     assert f_scalar_prime(BAND, T_A, RHO) == pytest.approx(15.47, abs=5e-3)
     k1, k2 = singularity_coefficients(T_A, RHO, BAND, "paper")
@@ -235,7 +235,7 @@ def test_phi_e1_continuity_at_band(variant, band):
     if variant == "c1":
         assert inner == pytest.approx(outer, rel=1e-6)
     else:
-        # paper: g'(phi) = zeta rho / phi against f'(phi) (SPEC §9: 7.37 vs 15.47 at 1e-3)
+        # paper: g'(phi) = zeta rho / phi against f'(phi) (paper-notes §9: 7.37 vs 15.47 at 1e-3)
         zeta = f_scalar(band, T_A, RHO)
         assert inner == pytest.approx(zeta * RHO / band, rel=1e-6)
         assert abs(inner - outer) > 0.1 * outer
@@ -267,7 +267,7 @@ def test_phi_e1_branches():
     assert out[1] == pytest.approx(k1 * 5e-3 + k2 * 25e-6, rel=1e-14)
 
 
-# --- predefined-time function (SPEC §10) ------------------------------------------------
+# --- predefined-time function (paper-notes §10) ------------------------------------------------
 def test_predefined_phi_closed_form():
     x = np.array([-2.0, 0.3, 7.0])
     eta, T = 1 / 3, 1.5

@@ -58,7 +58,8 @@ def test_rk4_is_fourth_order(request, robot):
 @pytest.mark.parametrize("robot", ["twolink", "panda", "twolink_continuous"])
 def test_semi_implicit_euler_is_first_order(request, robot):
     """Semi-implicit Euler: error ratio ~2 per halving (measured 2.00-2.04); accepted 1.8-2.2.
-    Reference: RK4 at 3.125e-5 (error ~1e-14, negligible)."""
+    Reference: RK4 at 3.125e-5 (error ~1e-14, negligible).
+    """
     model = request.getfixturevalue(robot)
     ref = passive(model, "rk4", 3.125e-5)
     errs = [state_error(model, passive(model, "semi_implicit_euler", dt), ref)
@@ -122,7 +123,8 @@ def test_continuous_joint_integrates_like_revolute_twin(twolink, twolink_continu
                                         ("none", {})])
 def test_compiled_rk4_matches_generic_rk4(twolink, env, params):
     """The compiled RK4 (kernel environments, vector-space arms) equals the Python RK4 that
-    calls env.torque at each stage, to rounding."""
+    calls env.torque at each stage, to rounding.
+    """
     dt = 1e-3
     q0, v0 = initial_state(twolink)
     q0 = q0 + 0.4
@@ -184,7 +186,8 @@ class CountingController(Controller):
 @pytest.mark.parametrize("plant_step", [1e-4, 5e-5, 2e-5, 1e-5])
 def test_zero_order_hold_one_control_call_per_period(twolink, plant_step):
     """The controller runs once per control period, whatever the plant step, and its torque is
-    held over every plant substep of that period."""
+    held over every plant substep of that period.
+    """
     h, duration = 1e-4, 0.01
     ctrl = CountingController(twolink, h)
     env = make_environment("none", twolink)

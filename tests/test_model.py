@@ -1,6 +1,6 @@
 """RobotModel and load_robot against independent references.
 
-References: the closed-form 2R model of SPEC section 4, central finite differences, Pinocchio's
+References: the closed-form 2R model of paper-notes §3, central finite differences, Pinocchio's
 RNEA called directly on a fresh ``data`` workspace, and the twolink arm for its continuous-joint
 twin. Every tolerance is explained where it is used.
 """
@@ -100,10 +100,10 @@ def test_forward_dynamics_inverts_inverse_dynamics(name: str, rng: np.random.Gen
         assert max_rel(back, a) < ALGEBRAIC_RTOL
 
 
-# --- closed form of SPEC section 4 ----------------------------------------------------------
+# --- closed form of paper-notes §3 ----------------------------------------------------------
 def closed_form(p: tuple[float, ...], g: float, q: np.ndarray,
                 v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M, C, G of the planar 2R arm in SPEC section 4's (p1..p5, g) form, q from horizontal."""
+    """M, C, G of the planar 2R arm in paper-notes §3's (p1..p5, g) form, q from horizontal."""
     p1, p2, p3, p4, p5 = p
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
@@ -114,7 +114,7 @@ def closed_form(p: tuple[float, ...], g: float, q: np.ndarray,
 
 
 def set_a() -> tuple[float, ...]:
-    """Set A (uniform rods) mapped from a, b, d of SPEC section 4 to p1..p5."""
+    """Set A (uniform rods) mapped from a, b, d of paper-notes §3 to p1..p5."""
     m, length, lc, inertia = 1.0, 1.0, 0.5, 1.0 / 12.0
     a = 2 * inertia + m * lc**2 + m * (length**2 + lc**2)
     b = m * length * lc

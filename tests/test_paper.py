@@ -2,7 +2,7 @@
 
 One quick reproduction (3 s runs, a 5-sample sweep) runs once per module. Its claims are
 checked against the designed bounds and against the independent numerical reference of
-SPEC §12 (numpy, analytic Set A model, h = 1e-4), within the tolerances stated below.
+paper-notes §12 (numpy, analytic Set A model, h = 1e-4), within the tolerances stated below.
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ from arbitrary_time.results import SimulationResult
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 10_000
 MIN_PIXELS = 400  # each side
-TIME_TOLERANCE = 0.05  # [s] against SPEC §12's reference settling times
-TORQUE_TOLERANCE = 0.05  # relative, against SPEC §12's peak torques
-# SPEC §12 reference: |e1| < 1e-3 and s_ec < 1e-3 settling times [s], peak |tau| [N m].
-SPEC_E1 = {"1/7": 0.72, "1/5": 0.93, "1/3": 1.26, "1/2": 1.49}
-SPEC_S_EC = 1.22
-SPEC_PEAK_TORQUE = {"base": 307.0, "fast_tec": 5.7e3}
+TIME_TOLERANCE = 0.05  # [s] against paper-notes §12's reference settling times
+TORQUE_TOLERANCE = 0.05  # relative, against paper-notes §12's peak torques
+# paper-notes §12 reference: |e1| < 1e-3 and s_ec < 1e-3 settling times [s], peak |tau| [N m].
+REFERENCE_E1 = {"1/7": 0.72, "1/5": 0.93, "1/3": 1.26, "1/2": 1.49}
+REFERENCE_S_EC = 1.22
+REFERENCE_PEAK_TORQUE = {"base": 307.0, "fast_tec": 5.7e3}
 ROW = re.compile(r"^\| `([^`]+)` \|.*\| (PASS|FAIL) \|$")
 
 
@@ -106,8 +106,8 @@ def test_e1_and_s_ec_settle_within_their_bounds(claims):
     e1, s_ec = claims["fig3.e1[Tec=1.5]"], claims["fig3.s_ec[Tec=1.5]"]
     assert e1["pass"] and e1["measured_s"] < e1["bound_s"] == pytest.approx(3.0)
     assert s_ec["pass"] and s_ec["measured_s"] < s_ec["bound_s"]
-    assert e1["measured_s"] == pytest.approx(SPEC_E1["1/3"], abs=TIME_TOLERANCE)
-    assert s_ec["measured_s"] == pytest.approx(SPEC_S_EC, abs=TIME_TOLERANCE)
+    assert e1["measured_s"] == pytest.approx(REFERENCE_E1["1/3"], abs=TIME_TOLERANCE)
+    assert s_ec["measured_s"] == pytest.approx(REFERENCE_S_EC, abs=TIME_TOLERANCE)
 
 
 def test_fast_setting_settles_within_one_second(claims):
@@ -119,7 +119,7 @@ def test_smaller_rho_converges_faster(claims):
     order = claims["fig4.ordering"]
     assert order["pass"]
     for label, measured in zip(order["labels"], order["measured_s"]):
-        assert measured == pytest.approx(SPEC_E1[label], abs=TIME_TOLERANCE), label
+        assert measured == pytest.approx(REFERENCE_E1[label], abs=TIME_TOLERANCE), label
 
 
 def test_predefined_time_controller_is_much_slower_in_e1(claims):
@@ -130,7 +130,7 @@ def test_predefined_time_controller_is_much_slower_in_e1(claims):
 
 def test_peak_torques_match_the_reference(paper):
     runs = {r["run"]: r for r in paper[1]["runs"]}
-    for name, peak in SPEC_PEAK_TORQUE.items():
+    for name, peak in REFERENCE_PEAK_TORQUE.items():
         assert runs[name]["peak_torque"] == pytest.approx(peak, rel=TORQUE_TOLERANCE), name
 
 

@@ -1,4 +1,4 @@
-"""The simulator's paper step against an independent, plain numpy reference (SPEC §5-§9, §13).
+"""The simulator's paper step against an independent, numpy reference (paper-notes §4-§9, §13).
 
 The reference below is written from the equations, not from the package: Pinocchio is called
 directly (crba, computeCoriolisMatrix, computeGeneralizedGravity, aba) and everything else is
@@ -50,7 +50,7 @@ from arbitrary_time.simulation import build_simulator
 H = 1e-4
 DURATION = 0.05  # 500 steps
 
-# Paper parameters (SPEC §11), written out again here on purpose.
+# Paper parameters (paper-notes §11), written out again here on purpose.
 OBS = dict(T1=1.0, rho1=1 / 3, T2=1.0, rho2=1 / 3, beta_od=0.1, a_o=0.999, delta_od=0.09,
            gamma_o=470.0, eps_o=0.65, iota=1e-3)
 CTRL = dict(T1=1.5, rho1=1 / 3, T2=1.5, rho2=1 / 3, band=1e-3)
@@ -62,7 +62,7 @@ KE = 10.0
 # Reference implementation
 # ----------------------------------------------------------------------------------------------
 def phi(x: np.ndarray, T: float, rho: float) -> np.ndarray:
-    """Φ(x) = exp(‖x‖^ρ) x / (T ρ ‖x‖^ρ), Φ(0) = 0 (SPEC §1)."""
+    """Φ(x) = exp(‖x‖^ρ) x / (T ρ ‖x‖^ρ), Φ(0) = 0 (paper-notes §1)."""
     n = np.linalg.norm(x)
     if n == 0.0:
         return np.zeros_like(x)
@@ -80,7 +80,7 @@ def f_prime(e: float, T: float, rho: float) -> float:
 
 
 def phi_e1(e1: np.ndarray, T: float, rho: float, band: float):
-    """Φe1 and dΦe1/de1 per joint, paper-literal polynomial branch (SPEC §9)."""
+    """Φe1 and dΦe1/de1 per joint, paper-literal polynomial branch (paper-notes §9)."""
     zeta = f(band, T, rho)
     k1 = zeta * (2 - rho) / band
     k2 = zeta * (rho - 1) / band ** 2
@@ -95,7 +95,7 @@ def phi_e1(e1: np.ndarray, T: float, rho: float, band: float):
 
 
 def spring(q: np.ndarray, qe: np.ndarray) -> np.ndarray:
-    """τ_ext,i = ke (q_i - qe_i) if q_i ≥ qe_i, else 0 (SPEC §5)."""
+    """τ_ext,i = ke (q_i - qe_i) if q_i ≥ qe_i, else 0 (paper-notes §4)."""
     return np.where(q >= qe, KE * (q - qe), 0.0)
 
 

@@ -110,7 +110,8 @@ def test_same_configuration_gives_byte_identical_npz(twolink, tmp_path):
 @pytest.mark.parametrize("limit", [(20.0,), (50.0, 5.0)])
 def test_torque_limits_saturate_and_count(twolink, limit):
     """The paper's start needs ~300 N m; clipped torques sit exactly at the limit and the
-    count of saturated control steps equals the recorded rows that touch it."""
+    count of saturated control steps equals the recorded rows that touch it.
+    """
     r = simulate(PAPER, model=twolink, torque_limit=limit)
     lim = np.broadcast_to(np.array(limit), (2,))
     tau = r["tau"]

@@ -8,13 +8,11 @@ integrated in :math:`z = q_r \ominus q_d` by explicit Euler at the control perio
 
 from __future__ import annotations
 
-from typing import Any, Mapping
-
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..block import PeriodicBlock
+from ..block import ParamsInput, PeriodicBlock
 from ..model import RobotModel
 from ..parameters import Params, param, per_joint
 from ..signals import Signals
@@ -57,7 +55,7 @@ class AdmittanceModel(PeriodicBlock):
     Params = AdmittanceParams
 
     def __init__(self, model: RobotModel, control_period: float,
-                 params: Params | Mapping[str, Any] | None = None, enabled: bool = True) -> None:
+                 params: ParamsInput = None, enabled: bool = True) -> None:
         super().__init__(model, control_period, params)
         self.enabled = enabled
         n = model.nv
@@ -79,7 +77,7 @@ class AdmittanceModel(PeriodicBlock):
         return f"{type(self).__name__}({self.params!r}, h={self.h}, enabled={self.enabled})"
 
     def reset(self) -> None:
-        """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (SPEC A11)."""
+        """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (paper-notes §11)."""
         self.signals.data[:] = 0.0
         for name, values in zip(("Md", "Cd", "Kd"), self._diag):
             self.signals[name][:] = values

@@ -1,4 +1,4 @@
-r"""The paper's arbitrary-time sliding-mode tracking controller (Eq. 15, SPEC §9).
+r"""The paper's arbitrary-time sliding-mode tracking controller (Eq. 15, paper-notes §9).
 
 .. math::
     s_{ec} = e_2 + \Phi_{e1}(e_1), \quad
@@ -37,7 +37,7 @@ def _at_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) ->
 
 
 class ArbitraryTimeSMCParams(Params):
-    """Parameters of Eq. (15); defaults are the paper's (SPEC §11)."""
+    """Parameters of Eq. (15); defaults are the paper's (paper-notes §11)."""
 
     owner = "controller.arbitrary_time"
     T_ec1: float = param(1.5, "positive", "s", "setting time of e1 on the surface (Phi_e1)")
@@ -57,7 +57,7 @@ class ArbitraryTimeSMC(Controller):
 
     def __init__(self, model, control_period, params=None) -> None:
         super().__init__(model, control_period, params)
-        prm: ArbitraryTimeSMCParams = self.params  # type: ignore[assignment]
+        prm: ArbitraryTimeSMCParams = self.params
         self._compile(_at_step, ("s_ec", "phi_e1", "slope", "tmp", "band", "k1", "k2"),
                       [prm.T_ec1, prm.rho_ec1, prm.T_ec2, prm.rho_ec2])
         self.reset()

@@ -68,8 +68,11 @@ class Controller(PeriodicBlock):
         """Torque for this control period, shape (nv,) [N m] (the block's own buffer).
 
         Args:
-            q, dq: measured configuration (nq,) and velocity (nv,).
-            q_r, dq_r, ddq_r: reference configuration (nq,), velocity and acceleration (nv,).
+            q: measured configuration (nq,).
+            dq: measured velocity (nv,) [rad/s].
+            q_r: reference configuration (nq,).
+            dq_r: reference velocity (nv,) [rad/s].
+            ddq_r: reference acceleration (nv,) [rad/s²].
             tau_ext_hat: estimated external torque (nv,) [N m], compensated by the law.
             terms: M, C, G at (q, dq); computed when omitted.
         """

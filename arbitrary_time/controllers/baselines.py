@@ -1,6 +1,6 @@
 r"""Baseline tracking laws with the same interface as Eq. (15).
 
-* Predefined-time SMC of [13] (SPEC §10): :math:`s = e_2 + \lambda e_1`,
+* Predefined-time SMC of [13] (paper-notes §10): :math:`s = e_2 + \lambda e_1`,
   :math:`a = \ddot q_r - \lambda e_2 - \Phi_{pt}(s)`.
 * Computed-torque PD: :math:`a = \ddot q_r - K_d e_2 - K_p e_1`.
 
@@ -43,7 +43,7 @@ def _pd_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) ->
 
 
 class PredefinedTimeSMCParams(Params):
-    """Parameters of the [13] comparison controller (SPEC §10/§11)."""
+    """Parameters of the [13] comparison controller (paper-notes §10, §11)."""
 
     owner = "controller.predefined_time"
     lam: float = param(5.0, "positive", "1/s", "slope lambda of the linear surface")

@@ -6,7 +6,7 @@ r"""The paper's arbitrary-time force observer with its two-layer adaptive gain (
     s_o = v_F - \tau_{raw}, \quad
     \dot v_F = -\alpha_o\,\mathrm{sign}(s_o) - \Phi_2(s_o), \quad \hat\tau_{ext} = v_F
 
-with :math:`\alpha_o` adapted by the dual-layer law (10)-(14) (SPEC §8).
+with :math:`\alpha_o` adapted by the dual-layer law (10)-(14) (paper-notes §8).
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def _observer_step(M, C, G, dq, tau_prev, tau_true, data, b, src, c):
 
 
 class ArbitraryTimeParams(Params):
-    """Parameters of the arbitrary-time observer; defaults are the paper's (SPEC §11)."""
+    """Parameters of the arbitrary-time observer; defaults are the paper's (paper-notes §11)."""
 
     owner = "observer.arbitrary_time"
     T_o1: float = param(1.0, "positive", "s", "setting time of e_vir (Phi_1)")
@@ -94,7 +94,7 @@ class ArbitraryTimeObserver(Observer):
 
     def __init__(self, model, control_period, params=None) -> None:
         super().__init__(model, control_period, params)
-        prm: ArbitraryTimeParams = self.params  # type: ignore[assignment]
+        prm: ArbitraryTimeParams = self.params
         self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm.differentiator_gain)
         self.reads_true_torque = self.source.is_oracle  # type: ignore[misc]
         self._bounds = self.signals.bounds(
@@ -117,7 +117,7 @@ class ArbitraryTimeObserver(Observer):
         p, w, w_prev = s["p"], s["w"], s["w_prev"]
         momentum_terms(terms.M, terms.C, terms.G, dq, p, w)
         w_prev[:] = w
-        self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (SPEC A11)
+        self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (paper-notes §11)
         self.source.reset(p)
 
     def step(self, q, dq, tau_prev, M, C, G, tau_ext_true) -> None:

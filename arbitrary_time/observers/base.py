@@ -54,7 +54,7 @@ class Observer(PeriodicBlock, abc.ABC):
     def update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
                terms: DynamicsTerms | None = None,
                tau_ext_true: np.ndarray | None = None) -> np.ndarray:
-        """Advance one control period and return the estimate.
+        r"""Advance one control period and return the estimate.
 
         Args:
             q: measured configuration, shape (nq,).
@@ -64,7 +64,7 @@ class Observer(PeriodicBlock, abc.ABC):
             tau_ext_true: the true external torque; read only by the ``oracle`` ablation.
 
         Returns:
-            :math:`\\hat\\tau_{ext}`, shape (nv,) [N m] (the block's own buffer: copy to keep).
+            :math:`\hat\tau_{ext}`, shape (nv,) [N m] (the block's own buffer: copy to keep).
         """
         if terms is None:
             terms = self.model.terms(q, dq)

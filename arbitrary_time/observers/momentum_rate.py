@@ -1,4 +1,4 @@
-r"""Sources of the momentum rate :math:`\dot p` for the force observer (SPEC §7.3).
+r"""Sources of the momentum rate :math:`\dot p` for the force observer (paper-notes §7).
 
 Each source returns the raw torque residual
 
@@ -131,7 +131,8 @@ class SlidingModeDifferentiator(MomentumRateSource):
 
 class Oracle(MomentumRateSource):
     """ABLATION ONLY: reads the true external torque (the paper's converged-differentiator
-    idealization). Never a default; every output that used it is labelled ``oracle``."""
+    idealization). Never a default; every output that used it is labelled ``oracle``.
+    """
 
     name = "oracle"
     description = "ABLATION: reads the true external torque"

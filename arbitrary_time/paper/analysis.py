@@ -251,7 +251,7 @@ def parameter_table(output: RunOutput) -> dict[str, Any]:
 
 
 def check_default_observer(output: RunOutput) -> dict[str, Any]:
-    """The ṗ source of the default run; refuses an oracle observer (SPEC A9).
+    """The ṗ source of the default run; refuses an oracle observer (paper-notes §7).
 
     Raises:
         ConfigError: the default run reads the true external torque.

@@ -97,7 +97,8 @@ def _per_joint(ax, t, x, label: str, style: str = "-", **kw: Any) -> None:
 
 def _log_inset(ax, run: SimulationResult, quantity: str, region: str = "lower") -> None:
     """An inset of log ‖x‖ over the whole horizon (its band and bound) at the right of ``ax``,
-    in its ``"lower"`` or ``"upper"`` part."""
+    in its ``"lower"`` or ``"upper"`` part.
+    """
     bottom = INSET_BOTTOM[region]
     inset = inset_axes(ax, width="100%", height="100%", loc="lower left",
                        bbox_to_anchor=(0.47, bottom, 0.5, 0.46), bbox_transform=ax.transAxes,

@@ -87,7 +87,7 @@ def _conventions(m: Mapping[str, Any]) -> list[str]:
         "- Designed bounds: T_o2 (force estimate), T_o1 + T_o2 (e_vir), Lemma 1 "
         "T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2)) (s_ec), T_ec1 + T_ec2 (e1), T_c (the s_ec of [13]).",
         "- The s_ec bound holds for an exact estimate from t = 0. In closed loop "
-        "ṡ_ec = −Φ_e2(s_ec) + M⁻¹(τ_ext − τ̂_ext) (SPEC §9), so every estimation error "
+        "ṡ_ec = −Φ_e2(s_ec) + M⁻¹(τ_ext − τ̂_ext) (paper-notes §9), so every estimation error "
         "perturbs s_ec, the observer's transient as well as a residual error inside the force "
         "band, and the more so on light joints (large M⁻¹).",
         f"- Fig. 5(d): [13]'s ‖e1‖ at t = {c['ratio_time_s']:g} s must be at least "

@@ -1,4 +1,4 @@
-r"""The scalar tracking test of Fig. 5 (a, b) (SPEC §10).
+r"""The scalar tracking test of Fig. 5 (a, b) (paper-notes §10).
 
 A first-order plant :math:`\dot x = u` tracks :math:`x_d = 0.5 \sin(0.4 t)` from
 :math:`x(0) = 1` with :math:`u = \dot x_d - F(e)`, :math:`e = x - x_d`, so that
@@ -24,7 +24,7 @@ from ..functions import f_scalar, predefined_phi, settling_time_bound
 T_C = 0.5  # [s]
 RHO = 1 / 7
 ETA = 1 / 2
-X0 = 1.0  # assumed (SPEC A12); x is dimensionless
+X0 = 1.0  # assumed (paper-notes §10); x is dimensionless
 AMPLITUDE = 0.5
 OMEGA = 0.4  # [rad/s]
 STEP = 1e-4  # [s]
