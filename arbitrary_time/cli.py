@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 import tomllib
 import traceback
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, NoReturn, Sequence
 
@@ -21,6 +21,7 @@ from .exceptions import (
     ResultIOError,
     SimulationError,
 )
+from .progress import ProgressBar, compile_notice
 
 SUBCOMMANDS = ("run", "list", "check", "paper", "replay")
 DEFAULT_PAPER_DIR = "atc-paper"
@@ -265,32 +266,6 @@ def _parse_numbers(text: str) -> list[float]:
         raise ConfigError(str(exc), "--torque-limit") from None
 
 
-class ProgressBar:
-    """A one-line progress bar on stderr."""
-
-    def __init__(self, label: str, enabled: bool = True, width: int = 30) -> None:
-        self.label, self.enabled, self.width = label, enabled, width
-        self._last = -1
-        self._start = time.perf_counter()
-
-    def __call__(self, done: float, total: float) -> None:
-        if not self.enabled or total <= 0:
-            return
-        pct = int(100 * done / total)
-        step = 1 if sys.stderr.isatty() else 10
-        if pct == self._last or (pct % step and pct < 100):
-            return
-        self._last = pct
-        fill = self.width * pct // 100
-        elapsed = time.perf_counter() - self._start
-        end = "\r" if sys.stderr.isatty() else "\n"
-        sys.stderr.write(f"{self.label} [{'#' * fill}{'.' * (self.width - fill)}] "
-                         f"{pct:3d}% {elapsed:5.1f} s{end if pct < 100 else ''}")
-        if pct >= 100:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from .config import to_toml
     from .metrics import summarize
@@ -300,15 +275,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = _config_from_args(args)
     model = load_robot(config.robot, lock=config.lock, gravity=config.gravity)
     out = Path(args.out) if args.out else Path("atc-out") / model.name
-    bar = ProgressBar(f"simulating {model.name}", enabled=not args.quiet)
+    compile_notice(enabled=not args.quiet)
+    steps = max(1, round(config.duration / config.control_period))
+    bar = ProgressBar(f"simulating {model.name}", steps, enabled=not args.quiet, unit="step")
     try:
         result = simulate(config, model=model, progress=bar)
     except SimulationError as exc:
+        bar.close()
         if exc.result is not None:
-            bar(1, 1)
             _save_run(exc.result, config, out, to_toml, summarize)
             sys.stderr.write(f"partial result ({exc.result.status}) saved to {out}\n")
         raise
+    finally:
+        bar.close()
     summary = _save_run(result, config, out, to_toml, summarize)
     if args.html:
         from .visualization import write_html
@@ -348,11 +327,13 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
     print(f"robot {meta['robot']['name']} (nv = {meta['robot']['nv']}), observer "
           f"{obs.get('name')}{label}, controller {meta.get('controller', {}).get('name')}")
     for key, s in summary["settling"].items():
-        measured = "not settled" if s["measured_s"] is None else f"{s['measured_s']:.3f} s"
-        verdict = "run ends first" if s["run_ends_before_bound"] else \
+        band = f"{s['band']:g} {s['unit']}".rstrip()
+        settled = f"stays below {band} from {s['measured_s']:.3f} s on" \
+            if s["measured_s"] is not None else f"has not settled below {band} by the end"
+        verdict = "the run ends before it" if s["run_ends_before_bound"] else \
             {True: "PASS", False: "FAIL", None: ""}[s["pass"]]
         bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
-        print(f"  {key:11s} stays below {s['band']:g} {s['unit']} from {measured}{bound}")
+        print(f"  {key:11s} {settled}{bound}")
     print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
     print(f"results in {out}/ (result.npz, metadata.json, config.toml, summary.json)")
@@ -406,17 +387,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
-    tty = sys.stderr.isatty()
+    compile_notice(enabled=not args.quiet)
+    with ProgressBar("paper", 100, enabled=not args.quiet, unit="%") as bar:
 
-    def progress(label: str, fraction: float) -> None:
-        if not args.quiet:
-            line = f"[{int(100 * fraction):3d}%] {label:60.60s}"
-            sys.stderr.write(f"\r{line}" + ("\n" if fraction >= 1 else "") if tty
-                             else f"{line.rstrip()}\n")
-            sys.stderr.flush()
+        def progress(label: str, fraction: float) -> None:
+            bar.describe(f"paper: {label}")
+            bar(round(100 * fraction, 1))
 
-    outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,
-                        workers=args.workers)
+        outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,
+                            workers=args.workers)
     if not args.quiet:
         print(f"report:  {outputs.report}")
         print(f"metrics: {outputs.metrics}")
@@ -485,9 +464,22 @@ def _normalize(argv: list[str]) -> list[str]:
     return ["run", *argv]
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as one line ``warning: <message>`` (no source line, no file path)."""
+    text = " ".join(str(message).split())
+    (file or sys.stderr).write(f"warning: {text}\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``atc-sim``; returns the exit code (see the README's table)."""
     argv = _normalize(list(sys.argv[1:] if argv is None else argv))
+    with warnings.catch_warnings():
+        if "--debug" not in argv:
+            warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     try:
         args = get_argument_parser().parse_args(argv)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -85,10 +86,55 @@ def test_run_writes_results_and_summary(tmp_path, capsys):
     for name in ("result.npz", "metadata.json", "config.toml", "summary.json"):
         assert (out_dir / name).is_file()
     assert "peak |tau|" in out and str(out_dir) in out
-    assert "simulating twolink" in err  # the progress bar
+    assert "simulating twolink" in err and "100%" in err  # the progress bar, with ETA
+    assert "from not settled" not in out
     result = SimulationResult.load(out_dir)
     assert result.status == "completed"
     assert np.all(np.isfinite(result["q"]))
+
+
+def test_summary_says_plainly_what_did_not_settle(tmp_path, capsys):
+    code, out, _ = run_cli(["--robot", "twolink", "--duration", "0.05", "--out",
+                            str(tmp_path)], capsys)
+    assert code == EXIT_OK
+    # 0.05 s is far shorter than every bound: s_ec cannot have settled yet
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("s_ec"))
+    assert "has not settled below 0.001 rad/s by the end" in line
+    assert "the run ends before it" in line
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_compile_notice_only_with_an_empty_kernel_cache(cached, tmp_path, capsys,
+                                                        monkeypatch):
+    import arbitrary_time.progress as progress
+
+    monkeypatch.setattr(progress, "kernels_cached", lambda: cached)
+    code, _, err = run_cli(["--robot", "twolink", "--duration", "0.01", "--out",
+                            str(tmp_path)], capsys)
+    assert code == EXIT_OK
+    assert (progress.COMPILE_NOTICE in err) is (not cached)
+    code, _, err = run_cli(["--robot", "twolink", *SHORT, "--out", str(tmp_path)], capsys)
+    assert err == ""  # --quiet: no notice either
+
+
+def test_kernels_are_cached_after_a_run():
+    from arbitrary_time.progress import kernels_cached
+    from arbitrary_time.simulation import simulate
+
+    simulate(duration=0.001)  # compiles (or loads) and writes numba's cache
+    assert kernels_cached()
+
+
+def test_warnings_print_as_one_line(capsys):
+    urdf = Path(__file__).parent / "urdf_corpus" / "non_pd_inertia.urdf"
+    run_cli(["check", "--urdf", str(urdf), "--allow-bad-inertia"], capsys)
+    _, err = capsys.readouterr()
+    code = main(["check", "--urdf", str(urdf), "--allow-bad-inertia"])
+    _, err = capsys.readouterr()
+    warning_lines = [ln for ln in err.splitlines() if "positive definite" in ln]
+    assert code in (EXIT_OK, EXIT_CHECK_FAILED)
+    assert len(warning_lines) == 1 and warning_lines[0].startswith("warning: ")
+    assert "warnings.warn" not in err and "UserWarning" not in err
 
 
 def test_quiet_prints_nothing(tmp_path, capsys):
@@ -346,8 +392,9 @@ def test_subprocess_interrupt_saves_partial_result(tmp_path):
                                  "--duration", "60", "--out", str(out_dir)], cwd=tmp_path,
                                 stdout=subprocess.DEVNULL, stderr=err_file, text=True)
         deadline = time.monotonic() + 90
-        while "simulating" not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.2)  # wait until the loop runs (the progress bar has started)
+        stepping = re.compile(r"simulating twolink:.*\| *[1-9]")  # the bar counts steps
+        while not stepping.search(log.read_text()) and time.monotonic() < deadline:
+            time.sleep(0.2)  # wait until the loop runs (the bar is drawn before it)
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=60)
     err = log.read_text()

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
@@ -37,6 +37,7 @@ ROBOT_RUNS: tuple[tuple[str, str, float | None], ...] = (
     ("panda", "joint_spring", None), ("panda", "joint_spring", SMALL_OFFSET),
     ("panda", "contact", None), ("ur5", "joint_spring", None), ("ur5", "contact", None),
 )  # (robot, environment, initial offset [rad] or None for the config default)
+POLL_INTERVAL = 0.5  # [s] between progress reports while runs are going
 SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat")
 
 
@@ -182,11 +183,49 @@ def all_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
     return contact + twolink_jobs(plan) + spring + sweep_jobs(plan, q0s)
 
 
-def run_job(job: Job) -> RunOutput:
-    """Run one job (in a worker process); a diverged run returns the steps before it."""
+class _StepCounter:
+    """``simulate``'s progress callback adding the steps done to a shared counter.
+
+    ``report`` (in-process runs only) is called at most every POLL_INTERVAL seconds.
+    """
+
+    def __init__(self, counter: Any, report: Callable[[], None] | None = None) -> None:
+        self.counter, self.report, self.last = counter, report, 0
+        self.reported = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.counter is not None and done > self.last:
+            with self.counter.get_lock():
+                self.counter.value += done - self.last
+            self.last = done
+        if self.report is not None and time.perf_counter() - self.reported >= POLL_INTERVAL:
+            self.reported = time.perf_counter()
+            self.report()
+
+
+_WORKER_COUNTER: Any = None  # the shared step counter, in a worker process
+
+
+def _init_worker(counter: Any) -> None:
+    global _WORKER_COUNTER
+    _WORKER_COUNTER = counter
+
+
+def job_steps(job: Job) -> int:
+    """Control steps of a job (the unit of the reproduction's progress)."""
+    return max(1, round(job.config.duration / job.config.control_period))
+
+
+def run_job(job: Job, counter: _StepCounter | None = None) -> RunOutput:
+    """Run one job (in a worker process); a diverged run returns the steps before it.
+
+    Args:
+        counter: progress callback counting the steps done (default: one adding to the
+            worker's shared counter, set by the pool initializer).
+    """
     start = time.perf_counter()
     try:
-        result = simulate(job.config)
+        result = simulate(job.config, progress=counter or _StepCounter(_WORKER_COUNTER))
     except SimulationDiverged as exc:
         result = exc.result
     keys = job.keep or tuple(result.keys())
@@ -202,7 +241,9 @@ def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = 
     Args:
         jobs: the runs (names must be unique).
         workers: worker processes; 1 runs in this process.
-        progress: called as ``progress(name, fraction)`` after each run.
+        progress: called as ``progress(label, fraction)`` about every POLL_INTERVAL seconds
+            while the jobs run, fraction = simulated steps done / all steps (so an ETA can be
+            estimated from the first second on).
         done_weight: the fraction reported once every job is done (the rest is left for
             the caller's later stages).
     """
@@ -211,20 +252,31 @@ def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = 
     if len(set(names)) != len(names):
         raise ValueError("job names must be unique")
     outputs: dict[str, RunOutput] = {}
+    total = sum(job_steps(j) for j in jobs)
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    counter = context.Value("q", 0)
 
-    def finished(out: RunOutput) -> None:
-        outputs[out.name] = out
+    def report(label: str) -> None:
         if progress is not None:
-            progress(out.name, done_weight * len(outputs) / len(jobs))
+            progress(label, done_weight * min(1.0, counter.value / total))
 
     if workers <= 1:
         for job in jobs:
-            finished(run_job(job))
+            outputs[job.name] = run_job(job, _StepCounter(counter, lambda: report(job.name)))
+            report(job.name)
         return outputs
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
-        for future in as_completed(futures):
-            finished(future.result())
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_init_worker, initargs=(counter,)) as pool:
+        pending = {pool.submit(run_job, job): job.name for job in jobs}
+        label = f"{len(jobs)} runs"
+        report(label)
+        while pending:
+            done, _ = wait(pending, timeout=POLL_INTERVAL, return_when=FIRST_COMPLETED)
+            for future in done:
+                out = future.result()
+                outputs[out.name] = out
+                label = f"{out.name} done ({len(outputs)}/{len(jobs)} runs)"
+                del pending[future]
+            report(label)
     return outputs
