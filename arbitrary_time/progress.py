@@ -77,7 +77,8 @@ def kernels_cached() -> bool:
     """
     from .simulation import _first_bad, _record
 
-    for kernel in (_first_bad, _record):
+    kernels: tuple[Any, ...] = (_first_bad, _record)
+    for kernel in kernels:
         try:
             index = Path(kernel._cache._cache_file._index_path)
         except AttributeError:

@@ -220,6 +220,7 @@ def run_job(job: Job, counter: _StepCounter | None = None) -> RunOutput:
     """Run one job (in a worker process); a diverged run returns the steps before it.
 
     Args:
+        job: the run.
         counter: progress callback counting the steps done (default: one adding to the
             worker's shared counter, set by the pool initializer).
     """
