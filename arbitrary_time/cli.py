@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tomllib
 import traceback
 import warnings
 from pathlib import Path
@@ -17,7 +16,6 @@ from .exceptions import (
     EXIT_USAGE,
     ArbitraryTimeError,
     ClaimsFailed,
-    ConfigError,
     ResultIOError,
     SimulationError,
 )
@@ -40,110 +38,68 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    pass
+    """Shows a flag's default only when it has one (not None, not an off switch)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, argparse.SUPPRESS) or "(default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
 
 
 # --------------------------------------------------------------------------------------------
-def _key_value(text: str) -> tuple[str, Any]:
-    """Parse KEY=VALUE; VALUE is read as TOML (numbers, true/false, [lists], "strings")."""
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    key, raw = text.split("=", 1)
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.strip(), value
+class _Removed(argparse.Action):
+    """A flag that no longer exists: fail with the replacement."""
 
+    def __init__(self, option_strings, dest, replacement: str = "", **kwargs) -> None:
+        self.replacement = replacement
+        super().__init__(option_strings, dest, nargs="?", help=argparse.SUPPRESS, **kwargs)
 
-def _numbers(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.replace(",", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        raise UsageError(f"{option_string} was removed; use {self.replacement}",
+                         "see 'atc-sim run --help'")
 
 
 def _add_robot_args(p: argparse.ArgumentParser, required: bool = False) -> None:
+    from .cli_options import add_config_flags
+
     g = p.add_mutually_exclusive_group(required=required)
     g.add_argument("--robot", metavar="NAME", help="registered robot (see 'atc-sim list')")
     g.add_argument("--urdf", metavar="PATH", help="path to a URDF file")
-    p.add_argument("--lock", nargs="*", metavar="JOINT",
-                   help="joints to freeze (default: the robot's own, e.g. Panda's fingers)")
+    add_config_flags(p, only=("lock",))
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
-    from .config import SimulationConfig
-    from .controllers import CONTROLLERS
-    from .environments import ENVIRONMENTS
-    from .observers import OBSERVERS
-    from .references import REFERENCES
+    from .cli_options import add_config_flags
+    from .observers import RATE_SOURCES
 
-    d = SimulationConfig()
     _add_robot_args(p)
     p.add_argument("--config", metavar="FILE",
                    help="TOML file (or a run's metadata.json) with the same keys as these flags; "
                         "flags override it")
-    p.add_argument("--duration", type=float, help=f"simulated time [s] (default {d.duration})")
-    p.add_argument("--control-period", type=float,
-                   help=f"observer/controller period h [s] (default {d.control_period})")
-    p.add_argument("--plant-step", type=float,
-                   help="plant integration step [s]; must divide the control period "
-                        "(default: the control period)")
-    p.add_argument("--integrator", choices=("rk4", "semi_implicit_euler"),
-                   help=f"plant integrator (default {d.integrator})")
-    p.add_argument("--record-every", type=int,
-                   help="record one control step in N (default 0 = one sample per ms)")
-    p.add_argument("--observer", choices=sorted(OBSERVERS),
-                   help=f"force observer (default {d.observer})")
-    p.add_argument("--rate-source", choices=("backward_difference", "sliding_mode", "oracle"),
-                   help="how the arbitrary_time observer gets p-dot (default "
-                        "backward_difference; oracle is an ablation that reads the truth)")
-    p.add_argument("--observer-param", action="append", type=_key_value, metavar="KEY=VALUE",
-                   default=[], help="observer parameter, e.g. T_o1=0.5 (repeatable)")
-    p.add_argument("--controller", choices=sorted(CONTROLLERS),
-                   help=f"tracking controller (default {d.controller})")
-    p.add_argument("--controller-param", action="append", type=_key_value,
-                   metavar="KEY=VALUE", default=[],
-                   help="controller parameter, e.g. T_ec1=1.5 rho_ec1=0.2 (repeatable)")
-    p.add_argument("--no-admittance", action="store_true",
-                   help="track q_d directly (no admittance reshaping, Eq. 2)")
-    p.add_argument("--admittance-param", action="append", type=_key_value,
-                   metavar="KEY=VALUE", default=[],
-                   help="admittance Md / Cd / Kd (1 or nv values) (defaults 1, 20, 100)")
-    p.add_argument("--environment", choices=sorted(ENVIRONMENTS),
-                   help=f"environment producing the true external torque "
-                        f"(default {d.environment})")
-    p.add_argument("--env-param", action="append", type=_key_value, metavar="KEY=VALUE",
-                   default=[], help="environment parameter, e.g. ke=10 (repeatable)")
-    p.add_argument("--ee-frame", metavar="FRAME",
-                   help="contact frame of the 'contact' environment (default: end effector)")
-    p.add_argument("--contact-kind", choices=("plane", "spring"),
-                   help="contact environment: plane or spring (default plane)")
-    p.add_argument("--contact-stiffness", type=float,
-                   help="contact penalty stiffness [N/m] (default 1000)")
-    p.add_argument("--contact-damping", type=float,
-                   help="contact penalty damping [N s/m] (default 10)")
-    p.add_argument("--reference", choices=sorted(REFERENCES),
-                   help=f"desired trajectory (default {d.reference})")
-    p.add_argument("--reference-param", action="append", type=_key_value,
-                   metavar="KEY=VALUE", default=[],
-                   help="reference parameter, e.g. amplitude=0.3 frequency=0.2 [rad, Hz]")
+    add_config_flags(p, only=[f for f in _config_fields() if f != "lock"])
+    p.add_argument("--rate-source", choices=tuple(RATE_SOURCES),
+                   help="shortcut for --observer-param rate_source=NAME (oracle is an ablation "
+                        "that reads the true torque)")
     p.add_argument("--reference-csv", metavar="PATH",
                    help="CSV trajectory (columns t, one per joint); implies --reference csv")
-    p.add_argument("--q0", type=_numbers, metavar="'Q1 Q2 ...'",
-                   help="initial configuration [rad] (default: q_d(0) + initial offset)")
-    p.add_argument("--initial-offset", type=float,
-                   help=f"offset of q(0) from q_d(0) per joint [rad] "
-                        f"(default {d.initial_offset})")
-    p.add_argument("--torque-limit", metavar="none|urdf|'T1 T2 ...'",
-                   help="actuator torque limits [N m] (default none)")
-    p.add_argument("--noise-q", type=float, help="std of position noise [rad] (default 0)")
-    p.add_argument("--noise-dq", type=float, help="std of velocity noise [rad/s] (default 0)")
-    p.add_argument("--seed", type=int, help="random seed (default 0)")
+    for old, new in (("--ee-frame", "--env-param frame=NAME"),
+                     ("--contact-kind", "--env-param kind=plane|spring"),
+                     ("--contact-stiffness", "--env-param stiffness=K"),
+                     ("--contact-damping", "--env-param damping=C")):
+        p.add_argument(old, action=_Removed, replacement=new)
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default atc-out/<robot>)")
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def _config_fields() -> list[str]:
+    import dataclasses
+
+    from .config import SimulationConfig
+
+    return [f.name for f in dataclasses.fields(SimulationConfig)
+            if f.metadata.get("cli") is not False]
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
@@ -207,63 +163,21 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 # --------------------------------------------------------------------------------------------
 def _config_from_args(args: argparse.Namespace):
+    from .cli_options import config_changes, merge_into_table
     from .config import SimulationConfig, load_config_file
 
     config = load_config_file(args.config) if args.config else SimulationConfig()
-    changes: dict[str, Any] = {}
+    changes = config_changes(args, config)
     if args.robot or args.urdf:
         changes["robot"] = args.robot or str(Path(args.urdf).expanduser().resolve())
-    if args.lock is not None:
-        changes["lock"] = args.lock
-    simple = {"duration": "duration", "control_period": "control_period",
-              "plant_step": "plant_step", "integrator": "integrator",
-              "record_every": "record_every", "observer": "observer",
-              "controller": "controller", "environment": "environment",
-              "reference": "reference", "q0": "q0", "initial_offset": "initial_offset",
-              "noise_q": "noise_q", "noise_dq": "noise_dq", "seed": "seed"}
-    for attr, key in simple.items():
-        value = getattr(args, attr)
-        if value is not None:
-            changes[key] = value
-    if args.no_admittance:
-        changes["admittance"] = False
-    if args.torque_limit is not None:
-        tl = args.torque_limit.strip()
-        changes["torque_limit"] = tl if tl in ("none", "urdf") else _parse_numbers(tl)
-
-    def merged(name: str, pairs: list[tuple[str, Any]], extra: dict[str, Any]) -> None:
-        # a different law keeps none of the file's parameters for the old one
-        same = changes.get(name[:-7], getattr(config, name[:-7])) == getattr(config, name[:-7])
-        params = dict(getattr(config, name)) if same else {}
-        params.update(dict(pairs))
-        params.update({k: v for k, v in extra.items() if v is not None})
-        if params != dict(getattr(config, name)):
-            changes[name] = params
-
-    obs_extra = {"rate_source": args.rate_source}
-    merged("observer_params", args.observer_param, obs_extra)
-    merged("controller_params", args.controller_param, {})
-    merged("admittance_params", args.admittance_param, {})
-    env_extra = {"frame": args.ee_frame, "kind": args.contact_kind,
-                 "stiffness": args.contact_stiffness, "damping": args.contact_damping}
-    if any(v is not None for v in env_extra.values()):
-        if changes.get("environment", config.environment) != "contact":
-            raise ConfigError("--ee-frame and --contact-* need --environment contact",
-                              "environment")
-    merged("environment_params", args.env_param, env_extra)
+    if args.rate_source is not None:
+        merge_into_table(changes, config, "observer_params", {"rate_source": args.rate_source})
     if args.reference_csv:
         changes["reference"] = "csv"
         changes["reference_params"] = {"path": str(Path(args.reference_csv).resolve())}
-    else:
-        merged("reference_params", args.reference_param, {})
     return config.replace(**changes) if changes else config
 
 
-def _parse_numbers(text: str) -> list[float]:
-    try:
-        return _numbers(text)
-    except argparse.ArgumentTypeError as exc:
-        raise ConfigError(str(exc), "--torque-limit") from None
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -377,7 +291,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from .model import load_robot
 
     source = args.robot or args.urdf
-    model = load_robot(source, lock=args.lock, allow_bad_inertia=args.allow_bad_inertia)
+    model = load_robot(source, lock=getattr(args, "lock", None),
+                       allow_bad_inertia=args.allow_bad_inertia)
     report = check_robot(model, samples=args.samples)
     print(format_report(report))
     require_pass(report)

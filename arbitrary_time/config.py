@@ -9,110 +9,80 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .exceptions import ConfigError, ParameterError
+from .integrators import INTEGRATORS
+from .parameters import Params, param
 
 
-def _frozen(mapping: Mapping[str, Any] | None, where: str) -> dict[str, Any]:
-    if mapping is None:
-        return {}
-    if not isinstance(mapping, Mapping):
-        raise ConfigError(f"expected a table of parameters, got {mapping!r}", where)
-    return {str(k).replace("-", "_"): (tuple(v) if isinstance(v, list) else v)
-            for k, v in mapping.items()}
+class SimulationConfig(Params):
+    """A complete, validated run configuration.
 
+    Every field is declared once, with its unit, range and description; ``atc-sim run``
+    generates one flag per field from these declarations (see :mod:`arbitrary_time.cli_options`),
+    and a TOML file takes the same names.
+    """
 
-@dataclasses.dataclass(frozen=True)
-class SimulationConfig:
-    """A complete, validated run configuration (see ``atc-sim run --help`` for units)."""
-
-    robot: str = "twolink"
-    lock: tuple[str, ...] | None = None
-    gravity: float | None = None
-    duration: float = 10.0  # [s]
-    control_period: float = 1e-4  # [s]
-    plant_step: float | None = None  # [s]
-    integrator: str = "rk4"
-    record_every: int = 0
-    q0: tuple[float, ...] = ()
-    dq0: tuple[float, ...] = ()
-    initial_offset: float = 0.2  # [rad]
-    observer: str = "arbitrary_time"
-    observer_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    controller: str = "arbitrary_time"
-    controller_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    admittance: bool = True
-    admittance_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    environment: str = "joint_spring"
-    environment_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    reference: str = "sinusoid"
-    reference_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    torque_limit: str | tuple[float, ...] = "none"
-    noise_q: float = 0.0  # [rad]
-    noise_dq: float = 0.0  # [rad/s]
-    seed: int = 0
+    owner = "config"
+    robot: str = param("twolink", doc="registered robot name or URDF path", cli=False)
+    lock: tuple[str, ...] | None = param(
+        None, doc="joints to freeze", kind="names", metavar="JOINT",
+        default_text="the robot's own, e.g. Panda's fingers")
+    gravity: float | None = param(None, "any", "m/s^2", "gravity along -z",
+                                  default_text="the robot's own")
+    duration: float = param(10.0, "positive", "s", "simulated time")
+    control_period: float = param(1e-4, "positive", "s", "observer/controller period h")
+    plant_step: float | None = param(None, "positive", "s",
+                                     "plant integration step; must divide the control period",
+                                     default_text="the control period")
+    integrator: str = param("rk4", doc="plant integrator", choices=tuple(INTEGRATORS))
+    record_every: int = param(0, "nonneg", "", "record one control step in N",
+                              default_text="0 = one sample per ms")
+    q0: tuple[float, ...] = param((), "any", "rad", "initial configuration",
+                                  default_text="q_d(0) + initial offset")
+    dq0: tuple[float, ...] = param((), "any", "rad/s", "initial velocity", default_text="0")
+    initial_offset: float = param(0.2, "any", "rad", "offset of q(0) from q_d(0) per joint")
+    observer: str = param("arbitrary_time", doc="force observer", registry="observer")
+    observer_params: Mapping[str, Any] = param(
+        {}, doc="observer parameter, e.g. T_o1=0.5", kind="table")
+    controller: str = param("arbitrary_time", doc="tracking controller",
+                            registry="controller")
+    controller_params: Mapping[str, Any] = param(
+        {}, doc="controller parameter, e.g. T_ec1=1.5", kind="table")
+    admittance: bool = param(True, doc="reshape q_d by the admittance model (Eq. 2); "
+                             "--no-admittance tracks q_d directly")
+    admittance_params: Mapping[str, Any] = param(
+        {}, doc="admittance parameter Md, Cd or Kd (1 or nv values)", kind="table",
+        registry="admittance")
+    environment: str = param("joint_spring", doc="environment producing the true external "
+                             "torque", registry="environment")
+    environment_params: Mapping[str, Any] = param(
+        {}, doc="environment parameter, e.g. ke=10", kind="table", flag="env-param")
+    reference: str = param("sinusoid", doc="desired trajectory", registry="reference")
+    reference_params: Mapping[str, Any] = param(
+        {}, doc="reference parameter, e.g. amplitude=0.3", kind="table")
+    torque_limit: str | tuple[float, ...] = param(
+        "none", unit="N m", doc="actuator torque limits: none, urdf or values per joint",
+        kind="custom", metavar="none|urdf|'T1 T2 ...'")
+    noise_q: float = param(0.0, "nonneg", "rad", "std of position noise")
+    noise_dq: float = param(0.0, "nonneg", "rad/s", "std of velocity noise")
+    seed: int = param(0, "nonneg", "", "random seed")
 
     def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        for name in ("duration", "control_period"):
-            _positive(name, getattr(self, name))
-        if self.plant_step is not None:
-            _positive("plant_step", self.plant_step)
-        if self.gravity is not None:
-            _finite("gravity", self.gravity)
-        for name in ("noise_q", "noise_dq"):
-            if _finite(name, getattr(self, name)) < 0:
-                raise ParameterError(name, getattr(self, name), "a finite number >= 0",
-                                     "config")
-        _finite("initial_offset", self.initial_offset)
-        for name in ("record_every", "seed"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ParameterError(name, v, "a whole number >= 0", "config")
-        if self.integrator not in ("rk4", "semi_implicit_euler"):
-            raise ParameterError("integrator", self.integrator,
-                                 "one of ['rk4', 'semi_implicit_euler']", "config")
+        super().__post_init__()
         if not isinstance(self.robot, str) or not self.robot:
             raise ParameterError("robot", self.robot, "a robot name or URDF path", "config")
-        if not isinstance(self.admittance, bool):
-            raise ParameterError("admittance", self.admittance, "true or false", "config")
-        for name in ("q0", "dq0"):
-            set_(self, name, tuple(_finite(f"{name}[{i}]", x)
-                                   for i, x in enumerate(_as_tuple(getattr(self, name)))))
-        if self.lock is not None:
-            set_(self, "lock", tuple(str(x) for x in _as_tuple(self.lock)))
-        tl = self.torque_limit
-        if isinstance(tl, str):
-            if tl not in ("none", "urdf"):
-                raise ParameterError("torque_limit", tl, "'none', 'urdf' or positive values",
-                                     "config")
-        else:
-            vals = tuple(_finite(f"torque_limit[{i}]", x) for i, x in enumerate(_as_tuple(tl)))
-            if not vals or min(vals) <= 0:
-                raise ParameterError("torque_limit", tl, "'none', 'urdf' or positive values",
-                                     "config")
-            set_(self, "torque_limit", vals)
-        for name in ("observer", "controller", "environment", "reference"):
-            if not isinstance(getattr(self, name), str):
-                raise ParameterError(name, getattr(self, name), "a registered name", "config")
-            set_(self, f"{name}_params", _frozen(getattr(self, f"{name}_params"),
-                                                 f"{name}_params"))
-        set_(self, "admittance_params", _frozen(self.admittance_params, "admittance_params"))
+        object.__setattr__(self, "torque_limit", _torque_limit(self.torque_limit))
         self._validate_blocks()
 
     def _validate_blocks(self) -> None:
         """Names exist in their registries and parameters are in range (robot-independent)."""
-        from .controllers import CONTROLLERS, AdmittanceParams
-        from .environments import ENVIRONMENTS
-        from .observers import OBSERVERS
-        from .references import REFERENCES
-
-        for name, registry in (("observer", OBSERVERS), ("controller", CONTROLLERS),
-                               ("environment", ENVIRONMENTS), ("reference", REFERENCES)):
+        for name, registry in block_registries().items():
             key = getattr(self, name)
+            if not isinstance(key, str):  # a block without a choice (admittance: on/off)
+                key = name
             if key not in registry:
                 raise ConfigError(f"unknown {name} {key!r}; choose from "
                                   f"{', '.join(registry)}", name)
             registry[key].Params.from_mapping(getattr(self, f"{name}_params"))
-        AdmittanceParams.from_mapping(self.admittance_params)
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -120,10 +90,10 @@ class SimulationConfig:
         return [f.name for f in dataclasses.fields(cls)]
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any],
+    def from_mapping(cls, values: Mapping[str, Any] | None,
                      base: "SimulationConfig | None" = None) -> "SimulationConfig":
         """Apply ``values`` on top of ``base`` (or the defaults); unknown keys are refused."""
-        clean = {str(k).replace("-", "_"): v for k, v in values.items()}
+        clean = {str(k).replace("-", "_"): v for k, v in (values or {}).items()}
         unknown = sorted(set(clean) - set(cls.field_names()))
         if unknown:
             raise ConfigError(f"unknown configuration key(s) {unknown}; valid keys: "
@@ -155,22 +125,33 @@ class SimulationConfig:
         return out
 
 
-def _as_tuple(value: Any) -> tuple:
-    if isinstance(value, (list, tuple)):
-        return tuple(value)
-    return (value,)
+def block_registries() -> dict[str, Mapping[str, Any]]:
+    """The registry behind each ``<name>`` / ``<name>_params`` pair of fields."""
+    from .controllers import CONTROLLERS, AdmittanceModel
+    from .environments import ENVIRONMENTS
+    from .observers import OBSERVERS
+    from .references import REFERENCES
+
+    return {"observer": OBSERVERS, "controller": CONTROLLERS, "environment": ENVIRONMENTS,
+            "reference": REFERENCES, "admittance": {"admittance": AdmittanceModel}}
 
 
-def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(name, value, "a finite number", "config")
-    return float(value)
-
-
-def _positive(name: str, value: Any) -> float:
-    if _finite(name, value) <= 0:
-        raise ParameterError(name, value, "a finite number > 0", "config")
-    return float(value)
+def _torque_limit(value: Any) -> str | tuple[float, ...]:
+    """'none', 'urdf' or positive finite values [N m]."""
+    expected = "'none', 'urdf' or positive values"
+    if isinstance(value, str):
+        if value not in ("none", "urdf"):
+            raise ParameterError("torque_limit", value, expected, "config")
+        return value
+    items = value if isinstance(value, (list, tuple)) else (value,)
+    vals = []
+    for i, x in enumerate(items):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise ParameterError(f"torque_limit[{i}]", x, "a finite number", "config")
+        vals.append(float(x))
+    if not vals or min(vals) <= 0:
+        raise ParameterError("torque_limit", value, expected, "config")
+    return tuple(vals)
 
 
 def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> SimulationConfig:

@@ -15,17 +15,35 @@ _RANGES = {
     "nonneg": (">= 0", lambda x: x >= 0),
     "open01": ("in (0, 1)", lambda x: 0 < x < 1),
     "open0half": ("in (0, 1/2]", lambda x: 0 < x <= 0.5),
-    "any": ("finite", lambda x: True),
+    "any": ("", lambda x: True),
 }
 
 
 def param(default: Any, check: str = "any", unit: str = "", doc: str = "",
-          choices: tuple[str, ...] = ()) -> Any:
-    """A parameter field: default, range check (see ``_RANGES``), unit and description."""
-    meta = {"check": check, "unit": unit, "doc": doc, "choices": choices}
+          choices: tuple[str, ...] = (), **extra: Any) -> Any:
+    """A parameter field: default, range check (see ``_RANGES``), unit and description.
+
+    ``extra`` metadata: ``kind`` ("table": a mapping of sub-parameters; "names": a tuple of
+    strings or None; "custom": validated by the owner), and presentation hints read by the
+    command line (``flag``, ``metavar``, ``default_text``, ``cli=False``, ``registry``).
+    """
+    meta = {"check": check, "unit": unit, "doc": doc, "choices": choices, **extra}
+    if isinstance(default, Mapping):
+        frozen = dict(default)
+        return dataclasses.field(default_factory=lambda: dict(frozen), metadata=meta)
     if isinstance(default, (list, tuple)):
         return dataclasses.field(default=tuple(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
+
+
+def table(mapping: Any, where: str) -> dict[str, Any]:
+    """A mapping of sub-parameters with '-' in keys read as '_' and lists as tuples."""
+    if mapping is None:
+        return {}
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(f"expected a table of parameters, got {mapping!r}", where)
+    return {str(k).replace("-", "_"): (tuple(v) if isinstance(v, list) else v)
+            for k, v in mapping.items()}
 
 
 def per_joint(values: tuple, name: str, n: int, owner: str) -> np.ndarray:
@@ -46,7 +64,7 @@ def _check_number(owner: str, name: str, value: Any, check: str) -> float:
         raise ParameterError(name, value, "a number", owner)
     valid, ok = _RANGES[check]
     if not math.isfinite(value) or not ok(value):
-        raise ParameterError(name, value, f"a finite number {valid}", owner)
+        raise ParameterError(name, value, f"a finite number {valid}".rstrip(), owner)
     return float(value)
 
 
@@ -65,7 +83,16 @@ class Params:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             meta = f.metadata
-            if meta.get("choices"):
+            kind = meta.get("kind")
+            if kind == "custom":
+                continue
+            if kind == "table":
+                object.__setattr__(self, f.name, table(value, f.name))
+            elif kind == "names":
+                if value is not None:
+                    items = value if isinstance(value, (list, tuple)) else (value,)
+                    object.__setattr__(self, f.name, tuple(str(x) for x in items))
+            elif meta.get("choices"):
                 if value not in meta["choices"]:
                     raise ParameterError(f.name, value, f"one of {list(meta['choices'])}",
                                          self.owner)

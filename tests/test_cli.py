@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -15,6 +16,8 @@ import pytest
 
 from arbitrary_time import SimulationResult
 from arbitrary_time.cli import main
+from arbitrary_time.cli_options import flag_of
+from arbitrary_time.config import SimulationConfig
 from arbitrary_time.exceptions import (
     EXIT_BAD_INPUT,
     EXIT_CHECK_FAILED,
@@ -76,6 +79,38 @@ def test_run_help_shows_defaults_with_units(capsys):
     assert "control period" in out or "period h" in out
     assert "[s] (default 0.0001)" in out
     assert "[s] (default 10.0)" in out
+
+
+def test_run_help_has_one_flag_per_config_field_and_no_duplicate_defaults(capsys):
+    """The flags are generated from SimulationConfig: each field has a documented flag whose
+    help shows its default once (argparse's own "(default: None)" never appears).
+    """
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "(default: " not in out
+    for field in dataclasses.fields(SimulationConfig):
+        if field.metadata.get("cli") is False:
+            continue
+        assert flag_of(field) in out, field.name
+        assert field.metadata.get("doc"), f"config field {field.name} has no doc"
+
+
+def test_generated_flags_set_the_config(tmp_path, capsys):
+    from arbitrary_time.cli import _config_from_args, get_argument_parser
+
+    args = get_argument_parser().parse_args([
+        "run", "--robot", "twolink", "--duration", "0.5", "--no-admittance", "--q0", "0.1 0.2",
+        "--torque-limit", "50 60", "--lock", "--observer-param", "T_o1=0.5",
+        "--rate-source", "sliding_mode", "--env-param", "ke=[3.0]", "--seed", "4"])
+    config = _config_from_args(args)
+    assert config.duration == 0.5 and config.admittance is False and config.seed == 4
+    assert config.q0 == (0.1, 0.2) and config.torque_limit == (50.0, 60.0)
+    assert config.lock == ()
+    assert config.observer_params == {"T_o1": 0.5, "rate_source": "sliding_mode"}
+    assert config.environment_params == {"ke": (3.0,)}
+    untouched = _config_from_args(get_argument_parser().parse_args(["run"]))
+    assert untouched == SimulationConfig()
 
 
 def test_run_writes_results_and_summary(tmp_path, capsys):
@@ -185,8 +220,9 @@ def test_saved_config_reproduces_the_run(tmp_path, capsys):
     (["--robot", "twolink", "--reference", "paper", "--lock", "joint9"], EXIT_BAD_INPUT,
      "unknown joint"),
     (["--robot", "panda", "--reference", "paper"], EXIT_BAD_INPUT, "2-joint"),
-    (["--robot", "twolink", "--ee-frame", "tool"], EXIT_BAD_INPUT, "--environment contact"),
-    (["--robot", "twolink", "--environment", "contact", "--ee-frame", "nowhere"],
+    (["--robot", "twolink", "--ee-frame", "tool"], EXIT_USAGE, "--env-param frame="),
+    (["--robot", "twolink", "--contact-stiffness", "10"], EXIT_USAGE, "--env-param stiffness="),
+    (["--robot", "twolink", "--environment", "contact", "--env-param", "frame='nowhere'"],
      EXIT_BAD_INPUT, "frame"),
     (["check"], EXIT_USAGE, "required"),
     (["replay", "/no/such/dir"], EXIT_IO, "/no/such/dir"),
