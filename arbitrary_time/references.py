@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicSpline
 
 from .block import Block, lookup
 from .exceptions import ConfigError
@@ -109,19 +110,6 @@ class CSVParams(Params):
     path: str = param("", doc="CSV file with columns t, theta_1..theta_nv")
 
 
-def _natural_cubic_spline(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Second derivatives at the knots of the natural cubic spline through (t, y) (N, k)."""
-    n = len(t)
-    h = np.diff(t)
-    A = np.zeros((n, n))
-    rhs = np.zeros_like(y)
-    A[0, 0] = A[-1, -1] = 1.0
-    for i in range(1, n - 1):
-        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1], 2 * (h[i - 1] + h[i]), h[i]
-        rhs[i] = 6 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
-    return np.linalg.solve(A, rhs)
-
-
 class CSVTrajectory(Reference):
     """A trajectory read from CSV, interpolated by natural cubic splines (C² derivatives)."""
 
@@ -149,22 +137,17 @@ class CSVTrajectory(Reference):
         if not np.all(np.isfinite(data)) or np.any(np.diff(data[:, 0]) <= 0):
             raise ConfigError("times must be finite and strictly increasing", str(path))
         self.t, self.y = data[:, 0], data[:, 1:]
-        self.m = _natural_cubic_spline(self.t, self.y)
+        # natural cubic spline (zero second derivative at both ends): a tridiagonal system,
+        # solved by scipy in O(n) time and memory
+        self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
         self.path = path
 
     def joint_coordinates(self, t):
         if t.size and (t[0] < self.t[0] - 1e-12 or t[-1] > self.t[-1] + 1e-12):
             raise ConfigError(f"the run spans [{t[0]:g}, {t[-1]:g}] s but the CSV covers "
                               f"[{self.t[0]:g}, {self.t[-1]:g}] s", str(self.path))
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
-        h = (self.t[i + 1] - self.t[i])[:, None]
-        a = (self.t[i + 1][:, None] - t[:, None]) / h
-        b = 1.0 - a
-        y0, y1, m0, m1 = self.y[i], self.y[i + 1], self.m[i], self.m[i + 1]
-        q = a * y0 + b * y1 + ((a ** 3 - a) * m0 + (b ** 3 - b) * m1) * h ** 2 / 6
-        dq = (y1 - y0) / h + ((1 - 3 * a ** 2) * m0 + (3 * b ** 2 - 1) * m1) * h / 6
-        ddq = a * m0 + b * m1
-        return q, dq, ddq
+        t = np.clip(t, self.t[0], self.t[-1])  # the 1e-12 tolerance above: no extrapolation
+        return self.spline(t), self.spline(t, 1), self.spline(t, 2)
 
 
 REFERENCES: dict[str, type[Reference]] = {

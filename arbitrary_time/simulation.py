@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import platform
-import subprocess
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -32,6 +31,7 @@ from .exceptions import ConfigError, ParameterError, SimulationDiverged, Simulat
 from .integrators import Plant, substeps
 from .model import RobotModel, load_robot
 from .observers import Observer, make_observer
+from .provenance import provenance
 from .references import Reference, make_reference
 from .results import SimulationResult
 from .signals import Signals
@@ -207,15 +207,15 @@ class Simulator:
                 if progress is not None and k % stride == 0:
                     progress(k, self.n_steps)
         except SimulationDiverged as exc:
-            exc.result = self._result(records, rec, "diverged", saturated, wall)
+            exc.result = self._result(records, rec, "diverged", saturated, wall, k)
             raise
         except KeyboardInterrupt:
-            result = self._result(records, rec, "interrupted", saturated, wall)
+            result = self._result(records, rec, "interrupted", saturated, wall, k)
             raise SimulationInterrupted("interrupted", f"step {k}, t = {k * h:.6g} s",
                                         result) from None
         if progress is not None:
             progress(self.n_steps, self.n_steps)
-        return self._result(records, rec, "completed", saturated, wall)
+        return self._result(records, rec, "completed", saturated, wall, self.n_steps)
 
     # ------------------------------------------------------------------------------------
     def _reset(self, q: np.ndarray, dq: np.ndarray) -> None:
@@ -258,7 +258,8 @@ class Simulator:
             var = f"{names[which]}.{name}"
         return SimulationDiverged(var, i, k, float(t), value)
 
-    def _result(self, records, n, status, saturated, wall) -> SimulationResult:
+    def _result(self, records, n, status, saturated, wall, completed) -> SimulationResult:
+        """The result of the ``n`` recorded samples; ``completed`` control steps were run."""
         every = self.record_every
         idx = np.arange(n) * every
         q_d, dq_d, _ = self.reference.sample(self.t[idx])
@@ -268,7 +269,7 @@ class Simulator:
         meta = dict(self.metadata)
         meta.update({
             "steps": int(self.n_steps),
-            "steps_completed": int(idx[-1] + 1) if n else 0,
+            "steps_completed": int(completed),
             "record_every": int(every),
             "control_period": self.h,
             "plant_substeps": int(self.n_sub),
@@ -285,7 +286,10 @@ class Simulator:
 # ----------------------------------------------------------------------------------------
 def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -> Simulator:
     """Construct every block of a run from its configuration."""
-    model = model or load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+    if model is None:
+        model = load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+    else:
+        _check_model_matches(config, model)
     h = config.control_period
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
@@ -298,8 +302,10 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -
         q0 = model.integrate(q_start, np.full(model.nv, config.initial_offset))
     dq0 = np.array(config.dq0) if config.dq0 else None
     limit = _torque_limit(config, model)
+    origin = provenance()
     metadata = {"config": config.to_dict(), "robot": robot_metadata(model),
-                "versions": versions(), "git_revision": git_revision(), "seed": config.seed}
+                "versions": versions(), "git_revision": origin["git_revision"],
+                "provenance": origin, "seed": config.seed}
     return Simulator(model, observer=observer, controller=controller, admittance=admittance,
                      environment=environment, reference=reference, duration=config.duration,
                      control_period=h, plant_step=config.plant_step,
@@ -327,6 +333,20 @@ def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None
     config = (config or SimulationConfig()).replace(**overrides) if overrides else \
         (config or SimulationConfig())
     return build_simulator(config, model).run(progress=progress, faults=faults)
+
+
+def _check_model_matches(config: SimulationConfig, model: RobotModel) -> None:
+    """A model passed with a config must be the robot the config names (else it is saved
+    under the wrong name).
+    """
+    if config.robot == model.source:
+        return
+    path = Path(config.robot).expanduser()
+    if path.suffix.lower() == ".urdf" and path.resolve() == Path(model.urdf_path).resolve():
+        return
+    raise ConfigError(f"the configuration names robot {config.robot!r} but the model passed is "
+                      f"{model.name!r} (source {model.source!r}); set robot = {model.source!r} "
+                      f"or leave the model out", "config.robot")
 
 
 def _torque_limit(config: SimulationConfig, model: RobotModel) -> np.ndarray | None:
@@ -363,16 +383,3 @@ def versions() -> dict[str, str]:
     return {"arbitrary_time": __version__, "pinocchio": pinocchio.__version__,
             "numpy": np.__version__, "numba": numba.__version__,
             "python": platform.python_version()}
-
-
-def git_revision() -> str | None:
-    """The source checkout's git revision, when the package runs from one."""
-    root = Path(__file__).resolve().parent.parent
-    if not (root / ".git").exists():
-        return None
-    try:
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=5, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None

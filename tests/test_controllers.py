@@ -9,7 +9,13 @@ import pytest
 
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.functions import settling_time_bound
-from arbitrary_time.metrics import settling_time, summarize
+from arbitrary_time.metrics import (
+    SWITCH_WINDOW,
+    settling_time,
+    summarize,
+    switch_mask,
+    switch_times,
+)
 from arbitrary_time.simulation import simulate
 
 PAPER = SimulationConfig(robot="twolink", reference="paper", q0=(3 * math.pi / 4, math.pi / 4),
@@ -29,9 +35,12 @@ def force_error(r) -> np.ndarray:
     return np.linalg.norm(r["tau_ext_hat"] - r["tau_ext"], axis=1)
 
 
+PAPER_HORIZON = 10.0  # [s] the paper's Figs. 2-3; every assertion below covers all of it
+
+
 @pytest.fixture(scope="module")
 def paper_run():
-    return simulate(PAPER)
+    return simulate(PAPER, duration=PAPER_HORIZON)
 
 
 def test_paper_twolink_tracking_settles_before_tec1_plus_tec2(paper_run):
@@ -44,16 +53,30 @@ def test_paper_twolink_tracking_settles_before_tec1_plus_tec2(paper_run):
 
 
 def test_paper_twolink_force_estimate_after_to1_plus_to2(paper_run):
-    """|tau_hat - tau_ext| < 2e-3 N m after T_o1 + T_o2 = 2 s.
+    """|tau_hat - tau_ext| after T_o1 + T_o2 = 2 s, over the whole 10 s horizon.
 
-    The estimate chatters at ~alpha_o h ~ 1e-4 and has blips where a joint crosses q_e (the
-    one-sided spring's rate jumps by ke q'; paper-notes §4). Measured peak 9.8e-4 N m; 2e-3 is 2x
-    that and 0.01 % of |tau_ext(0)| = 24.8 N m (paper-notes §12 reports 3e-5 to 6e-4 with the
-    oracle).
+    The estimate chatters at ~alpha_o h ~ 1e-4. Where a joint crosses q_e (at 2.84, 4.98, 5.72
+    and 8.55 s here) the one-sided spring's rate jumps by ke q' (paper-notes §4), which breaks
+    the observer's smoothness assumption, and the error spikes for a few ms: measured 1.67e-2
+    N m at 5.721 s, 6 ms after the contact re-engages. So the bound is stated in two parts,
+    as the paper claims are measured (metrics.SWITCH_WINDOW): outside the 20 ms after each
+    switch the error stays below 2e-3 (measured 1.1e-3, 0.01 % of |tau_ext(0)| = 24.8 N m);
+    inside those windows it stays below 2.5e-2 (1.5x the measured peak) and is back under
+    2e-3 when the window ends. An earlier version of this test ran 3.2 s, which ends before
+    the re-engagement, and asserted 2e-3 for everything after 2 s.
     """
     r = paper_run
-    t = r.t
-    assert force_error(r)[t >= 2.0].max() < 2e-3
+    t, err = r.t, force_error(r)
+    assert t[-1] >= PAPER_HORIZON - 2e-3
+    after = t >= 2.0
+    windows = switch_mask(r, SWITCH_WINDOW)
+    switches = switch_times(r)
+    assert np.sum(switches > 2.0) >= 3  # the horizon includes the re-engagements
+    assert err[after & ~windows].max() < 2e-3
+    assert err[after].max() < 2.5e-2
+    for ts in switches[switches > 2.0]:
+        k = np.searchsorted(t, ts + SWITCH_WINDOW)
+        assert err[k:k + 5].max() < 2e-3, ts
     np.testing.assert_allclose(r["tau_ext"][0], [10 * 3 * math.pi / 4, 10 * math.pi / 4])
 
 

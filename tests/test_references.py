@@ -116,19 +116,42 @@ def test_csv_spline_interpolates_and_is_c2(request, tmp_path, robot):
     np.testing.assert_allclose(qq, exact, atol=2e-5)
 
 
-def test_csv_matches_scipy_natural_spline(twolink, tmp_path):
-    """Independent reference: scipy's CubicSpline(bc_type="natural"), to rounding."""
-    interpolate = pytest.importorskip("scipy.interpolate")
+def _dense_natural_spline(knots, y, t):
+    """Independent reference: the textbook natural spline, its knot curvatures M from the full
+    n x n system (h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1} = 6 (slope_i - slope_{i-1}),
+    M_0 = M_{n-1} = 0) by a dense solve, evaluated piecewise (the implementation before scipy).
+    """
+    n, h = len(knots), np.diff(knots)
+    A, rhs = np.zeros((n, n)), np.zeros_like(y)
+    A[0, 0] = A[-1, -1] = 1.0
+    for i in range(1, n - 1):
+        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1], 2 * (h[i - 1] + h[i]), h[i]
+        rhs[i] = 6 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
+    m = np.linalg.solve(A, rhs)
+    i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, n - 2)
+    hi = (knots[i + 1] - knots[i])[:, None]
+    a = (knots[i + 1][:, None] - t[:, None]) / hi
+    b = 1.0 - a
+    q = a * y[i] + b * y[i + 1] + ((a ** 3 - a) * m[i] + (b ** 3 - b) * m[i + 1]) * hi ** 2 / 6
+    dq = (y[i + 1] - y[i]) / hi + ((1 - 3 * a ** 2) * m[i] + (3 * b ** 2 - 1) * m[i + 1]) * hi / 6
+    return q, dq, a * m[i] + b * m[i + 1]
+
+
+def test_csv_matches_the_dense_natural_spline(twolink, tmp_path):
+    """scipy's O(n) solve agrees with the dense n x n solution to rounding (values of O(1),
+    so 1e-12 absolute is a few ulps; measured 3e-15, 6e-14 and 9e-13: the second derivative
+    carries the 1/h^2 ~ 400 of the curvature system, hence 1e-11 for it).
+    """
     rng = np.random.default_rng(7)
     knots = np.cumsum(rng.uniform(0.05, 0.3, 15))  # non-uniform knots
     theta = rng.normal(size=(15, 2))
     ref = make_reference("csv", twolink, {"path": write_csv(tmp_path / "r.csv", knots, theta)})
-    spline = interpolate.CubicSpline(knots, theta, bc_type="natural")
     t = np.linspace(knots[0], knots[-1], 301)
     q, dq, ddq = ref.sample(t)
-    np.testing.assert_allclose(q, spline(t), atol=1e-12)
-    np.testing.assert_allclose(dq, spline(t, 1), atol=1e-11)
-    np.testing.assert_allclose(ddq, spline(t, 2), atol=1e-10)
+    dense = _dense_natural_spline(knots, theta, t)
+    np.testing.assert_allclose(q, dense[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dq, dense[1], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(ddq, dense[2], rtol=0, atol=1e-11)
 
 
 def test_csv_errors(twolink, tmp_path):

@@ -213,3 +213,26 @@ def test_progress_reaches_the_end(twolink):
     simulate(SHORT, model=twolink, progress=lambda k, n: calls.append((k, n)))
     assert calls[0] == (0, 500) and calls[-1] == (500, 500)
     assert 150 <= len(calls) <= 260  # "about 200 times per run"
+
+
+def test_steps_completed_counts_steps_not_samples(twolink):
+    # 2,000 steps recorded one in 10: the last sample is step 1,990, but 2,000 steps ran
+    r = simulate(SimulationConfig(duration=0.2, record_every=10), model=twolink)
+    assert r.metadata["steps"] == 2000 and r.metadata["steps_completed"] == 2000
+    assert r.n_samples == 200
+
+
+def test_a_model_must_match_the_configured_robot(twolink, panda):
+    with pytest.raises(ConfigError, match="names robot 'twolink' but the model passed is"):
+        simulate(SimulationConfig(robot="twolink", duration=0.01), model=panda)
+    same_file = SimulationConfig(robot=str(twolink.urdf_path), duration=0.001)
+    assert simulate(same_file, model=twolink).status == "completed"  # a path to the same URDF
+
+
+def test_metadata_records_where_the_code_came_from(twolink):
+    from arbitrary_time.provenance import provenance
+
+    meta = simulate(SimulationConfig(duration=0.001), model=twolink).metadata
+    assert meta["provenance"] == provenance()
+    assert meta["git_revision"] == meta["provenance"]["git_revision"]
+    assert meta["provenance"]["source"] in ("checkout", "build", "unknown")

@@ -282,6 +282,7 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
                  "robot_duration_s": plan.robot_duration,
                  "scalar_duration_s": plan.scalar_duration},
         "versions": base.metadata["versions"], "git_revision": base.metadata["git_revision"],
+        "provenance": base.metadata.get("provenance"),
         "default_observer": check_default_observer(base),
         "bands": {k: {"band": b, "unit": u} for k, (b, u) in metrics.BANDS.items()},
         "conventions": {

@@ -11,6 +11,8 @@ import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from ..provenance import describe_revision
+
 VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
 
 
@@ -59,7 +61,7 @@ def _header(m: Mapping[str, Any]) -> list[str]:
         "",
         f"- Mode: **{m['mode']}**; wall time {m['wall_time_s']:.1f} s with {m['workers']} "
         f"worker process(es) on {m['cpu_count']} CPU(s).",
-        f"- Code: git revision `{m['git_revision']}`; {versions}.",
+        f"- Code: {describe_revision(m.get('provenance'))}; {versions}.",
         f"- Robot of Figs. 2-5: `{robot['name']}`, {robot['description']} "
         f"(URDF sha256 `{robot['urdf_sha256'][:12]}…`, g = {robot['gravity']} m/s²).",
         f"- Default force observer: `{obs['observer']}` with ṗ source "
