@@ -44,23 +44,29 @@ Why these limits:
   (measured on every registered arm). A joint axis, origin or locked joint handled wrongly on
   the way to Pinocchio moves a link by O(its length). Locked joints sit at zero on both sides.
 
-Missing meshes never fail the check (the dynamics do not use them); they are listed.
+Missing meshes never fail the check (the dynamics do not use them); they are listed, as are
+the URDF's defects and any inertia repairs. A Pinocchio model given without a URDF is measured
+without the kinematics cross-check (the report lists one identity fewer).
 """
 
 from __future__ import annotations
 
 import functools
+import io
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 import pinocchio as pin
 import yourdfpy
 
 from .exceptions import CheckFailed, ParameterError
+from .inertia_repair import Repair, format_repairs
+from .meshes import MeshFile, resolve_mesh
 from .model import Array, RobotModel
+from .urdf_validation import Defect, Mimic
 
 FD_STEP = 1e-6
 """Time step of the central difference for Mdot [s]."""
@@ -118,33 +124,13 @@ class IdentityCheck:
 
 
 @dataclass(frozen=True)
-class MeshFile:
-    """A mesh named by a ``<visual>`` geometry of the URDF.
-
-    Attributes:
-        filename: the ``filename`` attribute as written.
-        candidates: the files it may be, in the order looked at (empty: unsupported scheme).
-        path: the first candidate that exists, or None if the mesh is missing.
-    """
-
-    filename: str
-    candidates: tuple[Path, ...]
-    path: Path | None
-
-    @property
-    def missing(self) -> bool:
-        """True if no candidate file exists."""
-        return self.path is None
-
-
-@dataclass(frozen=True)
 class CheckReport:
     """Everything ``atc-sim check`` prints about one robot.
 
     Attributes:
         name: registered name, or the URDF's robot name.
         source: what was loaded (registered name or URDF path).
-        urdf_path: the URDF file.
+        urdf_path: the URDF file (None: text or a Pinocchio model).
         joints: (name, type) of every moving joint, in model order.
         nq: configuration size.
         nv: number of degrees of freedom.
@@ -154,11 +140,14 @@ class CheckReport:
         identities: the measured identities.
         samples: number of random states measured.
         seed: seed of the random generator.
+        defects: the URDF's defects (one line each).
+        repairs: the inertias repaired at load time.
+        mimic_joints: the joints that follow another.
     """
 
     name: str
     source: str
-    urdf_path: Path
+    urdf_path: Path | None
     joints: tuple[tuple[str, str], ...]
     nq: int
     nv: int
@@ -168,6 +157,9 @@ class CheckReport:
     identities: tuple[IdentityCheck, ...]
     samples: int
     seed: int
+    defects: tuple[Defect, ...] = ()
+    repairs: tuple[Repair, ...] = ()
+    mimic_joints: tuple[Mimic, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -218,9 +210,10 @@ def check_robot(model: RobotModel, *, samples: int = 5, seed: int = 0) -> CheckR
         name=model.name, source=model.source, urdf_path=model.urdf_path,
         joints=tuple(zip(model.joint_names, model.joint_types)), nq=model.nq, nv=model.nv,
         locked_joints=model.locked_joints, total_mass=model.total_mass,
-        meshes=visual_meshes(model.urdf_path, model.package_dirs),
+        meshes=visual_meshes(model),
         identities=measure_identities(model, np.random.default_rng(seed), samples),
-        samples=samples, seed=seed,
+        samples=samples, seed=seed, defects=model.defects, repairs=model.repairs,
+        mimic_joints=model.mimic_joints,
     )
 
 
@@ -231,18 +224,22 @@ def require_pass(report: CheckReport) -> None:
         CheckFailed: with the failed identities on one line, located at the URDF.
     """
     if not report.passed:
-        raise CheckFailed(f"dynamics identities fail: {report.reason}", str(report.urdf_path))
+        raise CheckFailed(f"dynamics identities fail: {report.reason}",
+                          str(report.urdf_path or report.source))
 
 
 def format_report(report: CheckReport) -> str:
     """The report as text: robot, joints, mass, meshes, one line per identity, verdict."""
     lines = [
         f"robot    {report.name} (source: {report.source})",
-        f"URDF     {report.urdf_path}",
+        f"URDF     {report.urdf_path or report.source}",
         f"sizes    nq = {report.nq}, nv = {report.nv}",
         *_joint_lines(report),
+        *(f"mimic    {m.joint} = {m.multiplier:g} * {m.leader} + {m.offset:g}"
+          for m in report.mimic_joints),
         f"locked   {', '.join(report.locked_joints) or 'none'}",
         f"mass     {report.total_mass:.6g} kg",
+        *_defect_lines(report),
         *_mesh_lines(report),
         f"identities on {report.samples} random states (seed {report.seed}):",
         f"  {'identity':<24} {'measure':<28} {'value':>9}  {'limit':<9} result",
@@ -259,6 +256,17 @@ def _joint_lines(report: CheckReport) -> list[str]:
             for i, (name, kind) in enumerate(report.joints)]
 
 
+def _defect_lines(report: CheckReport) -> list[str]:
+    repaired = {r.link for r in report.repairs}
+    lines = [f"defects  {len(report.defects)}" + (f" ({len(repaired)} repaired)"
+                                                  if repaired else "")]
+    lines += [f"         {'[repaired] ' if d.link in repaired else ''}{d}"
+              for d in report.defects]
+    if report.repairs:
+        lines += ["repairs", format_repairs(report.repairs)]
+    return lines
+
+
 def _mesh_lines(report: CheckReport) -> list[str]:
     missing = report.missing_meshes
     lines = [f"meshes   {len(report.meshes)} visual mesh files: "
@@ -270,33 +278,19 @@ def _mesh_lines(report: CheckReport) -> list[str]:
 
 
 # --- meshes ---------------------------------------------------------------------------------
-def visual_meshes(urdf_path: Path, package_dirs: Sequence[Path]) -> tuple[MeshFile, ...]:
-    """The mesh files of a URDF's ``<visual>`` geometry, each once, resolved.
+def visual_meshes(model: RobotModel) -> tuple[MeshFile, ...]:
+    """The mesh files of the robot's ``<visual>`` geometry, each once, resolved.
 
-    The URDF is parsed with the standard library; ``load_robot`` has already validated it
-    (no DTD, so no entity expansion).
+    The URDF text has been validated by ``load_robot`` (no DTD, so no entity expansion). A
+    Pinocchio model source lists the mesh paths of its visual GeometryModel.
     """
-    root = ET.parse(urdf_path).getroot()
+    if model.urdf_text is None:
+        paths = [o.meshPath for o in model.geometry("visual").geometryObjects if o.meshPath]
+        return tuple(resolve_mesh(p, None, ()) for p in dict.fromkeys(paths))
+    root = ET.fromstring(model.urdf_text)
     names = [m.get("filename", "") for m in root.iterfind("link/visual/geometry/mesh")]
-    return tuple(resolve_mesh(n, urdf_path.parent, package_dirs) for n in dict.fromkeys(names))
-
-
-def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[Path]) -> MeshFile:
-    """Find a mesh file the way the URDF names it.
-
-    ``package://NAME/rest`` is looked for as ``<dir>/NAME/rest`` in each package dir;
-    ``file://path`` and plain paths are taken as absolute, or relative to the URDF's folder.
-    Other URI schemes are not resolved.
-    """
-    if filename.startswith("package://"):
-        rest = filename[len("package://"):]
-        candidates = tuple(Path(d) / rest for d in package_dirs)
-    elif filename.startswith("file://") or "://" not in filename:
-        candidates = (urdf_dir / filename.removeprefix("file://"),)
-    else:
-        candidates = ()
-    found = next((p for p in candidates if p.is_file()), None)
-    return MeshFile(filename, candidates, found)
+    folder = model.urdf_path.parent if model.urdf_path is not None else None
+    return tuple(resolve_mesh(n, folder, model.package_dirs) for n in dict.fromkeys(names))
 
 
 # --- identities -----------------------------------------------------------------------------
@@ -354,17 +348,18 @@ def _columns(model: RobotModel, q: Array, v: Array, a: Array) -> float:
 
 
 @functools.lru_cache(maxsize=8)
-def _independent_urdf(path: str) -> yourdfpy.URDF:
-    """The URDF parsed by yourdfpy (kinematics only, no meshes)."""
-    return yourdfpy.URDF.load(path, build_scene_graph=True, load_meshes=False,
+def _independent_urdf(text: str) -> yourdfpy.URDF:
+    """The URDF as given, parsed by yourdfpy (kinematics only, no meshes)."""
+    return yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=True,
+                              load_meshes=False,
                               build_collision_scene_graph=False, load_collision_meshes=False)
 
 
 def _kinematics(model: RobotModel, q: Array, v: Array, a: Array) -> float:
-    urdf = _independent_urdf(str(model.urdf_path))
+    urdf = _independent_urdf(model.urdf_text)
     cfg = {}
-    for joint, kind, name in zip(model.model.joints[1:], model.joint_types, model.joint_names):
-        i = joint.idx_q
+    for name, kind in zip(model.joint_names, model.joint_types):  # yourdfpy moves the mimics
+        i = model.model.joints[model.model.getJointId(name)].idx_q
         cfg[name] = float(np.arctan2(q[i + 1], q[i])) if kind == "continuous" else float(q[i])
     urdf.update_cfg(cfg)
     data = model.model.createData()
@@ -398,10 +393,15 @@ IDENTITIES: tuple[_Identity, ...] = (
 
 def measure_identities(model: RobotModel, rng: np.random.Generator,
                        samples: int) -> tuple[IdentityCheck, ...]:
-    """Worst value of every identity over ``samples`` random states (NaN propagates)."""
+    """Worst value of every identity over ``samples`` random states (NaN propagates).
+
+    The kinematics cross-check needs a URDF: a Pinocchio model source is measured without it.
+    """
     states = [_random_state(model, rng) for _ in range(samples)]
     checks = []
     for ident in IDENTITIES:
+        if ident.key == "kinematics" and model.urdf_text is None:
+            continue
         values = np.array([ident.residual(model, *state) for state in states])
         worst = values.min() if ident.at_least else values.max()
         checks.append(IdentityCheck(ident.key, ident.name, ident.measure, float(worst),

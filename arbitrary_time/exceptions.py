@@ -77,6 +77,13 @@ class URDFValidationError(ModelLoadError):
         super().__init__(what, ", ".join(parts))
 
 
+class URDFDefectWarning(UserWarning):
+    """A URDF value that is physically inconsistent but simulable (``strict=True`` refuses it).
+
+    The CLI prints these itself, one clean line each.
+    """
+
+
 class SimulationError(ArbitraryTimeError):
     """A simulation stopped before its end; `result` holds what was computed."""
 

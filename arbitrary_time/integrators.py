@@ -120,6 +120,7 @@ class Plant:
         self.dt = float(dt)
         self._m = model.model
         self._d = model.model.createData()
+        self._aba = model.aba  # Pinocchio's ABA, or CRBA and a solve for mimic joints
         nv = model.nv
         self._vs = [np.zeros(nv) for _ in range(3)]
         self._dq = np.zeros(nv)
@@ -149,7 +150,7 @@ class Plant:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
         self.environment.torque(t, q, v, self._tau_ext)
         _add(tau, self._tau_ext, self._tau_total)
-        return pin.aba(self._m, self._d, q, v, self._tau_total)
+        return self._aba(self._m, self._d, q, v, self._tau_total)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int,
              t_next: float | None = None, tau_ext_next: np.ndarray | None = None) -> None:
@@ -166,17 +167,17 @@ class Plant:
 
     def _rk4_compiled(self, t, q, v, tau, dt, t_next, tau_ext_next) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
-        m, d, W, kind = self._m, self._d, self._W, self._kind
+        m, d, W, kind, aba = self._m, self._d, self._W, self._kind, self._aba
         qs, v2, v3, v4, tot = self._rows
         h2 = 0.5 * dt
         _rk4_begin(q, v, tau, W, t, kind)
-        a = pin.aba(m, d, q, v, tot)
+        a = aba(m, d, q, v, tot)
         _rk4_stage(q, v, W, a, h2, 2, t + h2, kind)
-        a = pin.aba(m, d, qs, v2, tot)
+        a = aba(m, d, qs, v2, tot)
         _rk4_stage(q, v, W, a, h2, 3, t + h2, kind)
-        a = pin.aba(m, d, qs, v3, tot)
+        a = aba(m, d, qs, v3, tot)
         _rk4_stage(q, v, W, a, dt, 4, t + dt, kind)
-        a = pin.aba(m, d, qs, v4, tot)
+        a = aba(m, d, qs, v4, tot)
         _rk4_end(q, v, W, a, dt, kind, t_next, tau_ext_next)
 
     def _euler(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:

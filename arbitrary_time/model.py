@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import hashlib
+import warnings
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .exceptions import ModelLoadError
+from . import urdf_text
+from .exceptions import ModelLoadError, URDFDefectWarning, URDFValidationError
+from .inertia_repair import Repair, repair_defects
 from .robots import GRAVITY, ROBOTS, RobotEntry, resolve_robot
-from .urdf_validation import validate_urdf
+from .urdf_validation import IN_MEMORY, Defect, Mimic, refuse_defects, validate_urdf
 
 Array = NDArray[np.float64]
 
@@ -55,26 +58,63 @@ class RobotModel:
 
     Build one with :func:`load_robot`. The Pinocchio ``model`` is treated as immutable; each
     RobotModel owns one ``data`` workspace, so use one RobotModel per thread.
+
+    Attributes:
+        model: the Pinocchio model that is simulated (locked joints removed, mimic joints kept
+            as Pinocchio mimic joints without their own coordinate).
+        source: what was loaded: a registered name, a URDF path, ``<urdf string>`` or
+            ``<pinocchio.Model>``.
+        urdf_path: the URDF file, or None (text or Pinocchio model).
+        urdf_text: the URDF text as given (None for a Pinocchio model).
+        defects: what is questionable in the URDF (:class:`~arbitrary_time.urdf_validation.Defect`).
+        repairs: the inertias changed by ``repair_inertia``
+            (:class:`~arbitrary_time.inertia_repair.Repair`).
+        mimic_joints: the joints that follow another (leader, multiplier, offset).
+        load_options: the options of :func:`load_robot` that shaped the model (recorded with
+            every run, so a replay rebuilds the same model).
+        aba: forward dynamics ``aba(model, data, q, v, tau)``: Pinocchio's ABA, or, for models
+            with mimic joints (which Pinocchio's ABA does not support), CRBA and a solve.
+        coriolis: ``coriolis(model, data, q, v)``, the Coriolis matrix: Pinocchio's, or for
+            mimic joints :class:`MimicCoriolis` (Pinocchio 4.1's is wrong for them).
     """
 
-    def __init__(self, model: pin.Model, *, source: str, urdf_path: Path,
-                 package_dirs: Sequence[Path], locked: Sequence[str], entry: RobotEntry | None,
-                 full_model: pin.Model, reference_q: Array) -> None:
+    def __init__(self, model: pin.Model, *, source: str, urdf_path: Path | None,
+                 urdf_text: str | None, package_dirs: Sequence[Path], locked: Sequence[str],
+                 entry: RobotEntry | None, geometry_base: pin.Model | None,
+                 geometry_text: str | None, reduce_geometry: Sequence[str],
+                 reference_q: Array | None, checksum: str,
+                 defects: Sequence[Defect] = (), repairs: Sequence[Repair] = (),
+                 mimics: Sequence[Mimic] = (), load_options: dict[str, Any] | None = None,
+                 geometry_models: dict[str, pin.GeometryModel] | None = None,
+                 expanded: pin.Model | None = None) -> None:
         self.model = model
         self.data = model.createData()
         self.source = source
         self.urdf_path = urdf_path
+        self.urdf_text = urdf_text
         self.package_dirs = [Path(p) for p in package_dirs]
         self.locked_joints = tuple(locked)
         self.entry = entry
-        self._full_model = full_model
+        self.defects = tuple(defects)
+        self.repairs = tuple(repairs)
+        self.mimic_joints = tuple(mimics)
+        self.load_options = dict(load_options or {})
+        self.checksum = checksum
+        self._geometry_base = geometry_base
+        self._geometry_text = geometry_text
+        self._reduce_geometry = tuple(reduce_geometry)
         self._reference_q = reference_q
-        self.joint_names: tuple[str, ...] = tuple(model.names[1:])
+        self._geometry_models = dict(geometry_models or {})
+        self._joints = [j for j in model.joints[1:] if j.nv > 0]  # mimic joints have none
+        self.joint_names: tuple[str, ...] = tuple(
+            model.names[j.id] for j in self._joints)
         self.joint_types: tuple[str, ...] = tuple(
-            _JOINT_KINDS.get(j.shortname(), j.shortname()) for j in model.joints[1:]
-        )
+            _JOINT_KINDS.get(j.shortname(), j.shortname()) for j in self._joints)
         self.is_vector_space = model.nq == model.nv
-        self.checksum = hashlib.sha256(urdf_path.read_bytes()).hexdigest()
+        has_mimic = any(j.shortname() == "JointModelMimic" for j in model.joints[1:])
+        self.aba = crba_forward_dynamics if has_mimic else pin.aba
+        self.coriolis = pin.computeCoriolisMatrix if expanded is None else \
+            MimicCoriolis(model, expanded)
 
     # --- sizes and limits -------------------------------------------------------------
     @property
@@ -134,7 +174,7 @@ class RobotModel:
         q = self.neutral()
         lo, hi = self.lower_limit, self.upper_limit
         finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (hi - lo < 1e6)
-        for j, kind in zip(self.model.joints[1:], self.joint_types):
+        for j, kind in zip(self._joints, self.joint_types):
             if kind in ("revolute", "prismatic"):
                 i = j.idx_q
                 if finite[i]:
@@ -154,7 +194,7 @@ class RobotModel:
         """A configuration drawn uniformly within the joint ranges (continuous: any angle)."""
         q = self.neutral()
         lo, hi = self.lower_limit, self.upper_limit
-        for j, kind in zip(self.model.joints[1:], self.joint_types):
+        for j, kind in zip(self._joints, self.joint_types):
             i = j.idx_q
             if kind == "continuous":
                 a = rng.uniform(-np.pi, np.pi)
@@ -180,12 +220,11 @@ class RobotModel:
     def compute_mcg(self, q: Array, v: Array) -> tuple[Array, Array, Array]:
         """M (symmetric), C and G as fresh arrays; no input checks (the simulator's hot path)."""
         m, d = self.model, self.data
-        return pin.crba(m, d, q), pin.computeCoriolisMatrix(m, d, q, v), \
-            pin.computeGeneralizedGravity(m, d, q)
+        return pin.crba(m, d, q), self.coriolis(m, d, q, v), pin.computeGeneralizedGravity(m, d, q)
 
     def forward_dynamics(self, q: Array, v: Array, tau: Array) -> Array:
         r""":math:`\ddot q = M^{-1}(\tau - C\dot q - G)` by ABA [rad/s^2]."""
-        return pin.aba(self.model, self.data, q, v, tau)
+        return self.aba(self.model, self.data, q, v, tau)
 
     def inverse_dynamics(self, q: Array, v: Array, a: Array) -> Array:
         r""":math:`\tau = M\ddot q + C\dot q + G` by the recursive Newton-Euler algorithm [N m]."""
@@ -211,14 +250,38 @@ class RobotModel:
         bodies = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
         return bodies[-1]
 
-    def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry of the (reduced) model, meshes resolved from the package dirs."""
-        geom = pin.buildGeomFromUrdf(self._full_model, str(self.urdf_path), pin.VISUAL,
-                                     package_dirs=[str(p) for p in self.package_dirs])
-        if self.locked_joints:
-            ids = [self._full_model.getJointId(n) for n in self.locked_joints]
-            _, geom = pin.buildReducedModel(self._full_model, geom, ids, self._reference_q)
+    def geometry(self, kind: str = "visual", text: str | None = None) -> pin.GeometryModel:
+        """The ``visual`` or ``collision`` GeometryModel of the simulated model.
+
+        Args:
+            kind: ``"visual"`` or ``"collision"``.
+            text: URDF text to read the geometry from instead of the model's own (the viewer
+                passes a copy whose mesh names it has resolved); same links and joints.
+
+        Raises:
+            ModelLoadError: Pinocchio cannot build it (e.g. a mesh file it cannot read).
+        """
+        if kind in self._geometry_models:
+            return self._geometry_models[kind]
+        if self._geometry_base is None:
+            return pin.GeometryModel()
+        gtype = pin.VISUAL if kind == "visual" else pin.COLLISION
+        try:
+            geom = pin.buildGeomFromUrdfString(
+                self._geometry_base, text if text is not None else self._geometry_text, gtype,
+                package_dirs=[str(p) for p in self.package_dirs])
+        except (ValueError, RuntimeError) as exc:
+            raise ModelLoadError(f"cannot build the {kind} geometry: {exc}",
+                                 self.source) from exc
+        if self._reduce_geometry:
+            ids = [self._geometry_base.getJointId(n) for n in self._reduce_geometry]
+            _, geom = pin.buildReducedModel(self._geometry_base, geom, ids, self._reference_q)
         return geom
+
+    @property
+    def geometry_text(self) -> str | None:
+        """The URDF text the geometry is built from (None for a Pinocchio model)."""
+        return self._geometry_text
 
     def _check_shapes(self, q: Array, v: Array) -> None:
         if q.shape != (self.nq,) or v.shape != (self.nv,):
@@ -231,58 +294,301 @@ class RobotModel:
                 f"locked={list(self.locked_joints)})")
 
 
-def load_robot(source: str | Path, *, lock: Sequence[str] | None = None,
-               gravity: float | None = None, allow_bad_inertia: bool = False) -> RobotModel:
-    """Load a registered robot or a URDF file.
+def crba_forward_dynamics(model: pin.Model, data: pin.Data, q: Array, v: Array,
+                          tau: Array) -> Array:
+    r""":math:`\ddot q = M(q)^{-1}(\tau - C(q,\dot q)\dot q - G(q))` by CRBA, RNEA and a solve.
+
+    The forward dynamics of models with mimic joints, which Pinocchio's ABA does not support
+    (its CRBA and RNEA do: they return M and the bias in the independent coordinates).
+    """
+    M = pin.crba(model, data, q)
+    return np.linalg.solve(M, tau - pin.nonLinearEffects(model, data, q, v))
+
+
+class MimicCoriolis:
+    r"""The Coriolis matrix of a model with mimic joints, from the same URDF without them.
+
+    With the mimic joints made independent (the *expanded* model, velocity
+    :math:`\dot q_e = E \dot q`, E constant: identity rows for independent joints, the
+    multiplier in the leader's column for a follower), the reduced Lagrangian gives
+    :math:`M = E^T M_e E` and the valid Coriolis matrix :math:`C = E^T C_e(q_e, E\dot q) E`
+    (:math:`\dot M = C + C^T` and :math:`C\dot q` equals the RNEA bias). Pinocchio 4.1's
+    ``computeCoriolisMatrix`` on a mimic model satisfies neither (``atc-sim check`` measures
+    both), so this is used instead.
+    """
+
+    def __init__(self, model: pin.Model, expanded: pin.Model) -> None:
+        self.expanded = expanded
+        self._data = expanded.createData()
+        self.E = np.zeros((expanded.nv, model.nv))
+        self._q_map: list[tuple[int, int, int, float, float]] = []  # (qe, q, nq, a, b)
+        for joint_id in range(1, model.njoints):
+            joint = model.joints[joint_id]
+            target = expanded.joints[expanded.getJointId(model.names[joint_id])]
+            if joint.shortname() == "JointModelMimic":
+                k = model.mimicking_joints.tolist().index(joint_id)
+                leader = model.joints[model.mimicked_joints[k]]
+                a, b = _mimic_coefficients(joint)
+                self.E[target.idx_v, leader.idx_v] = a
+                self._q_map.append((target.idx_q, leader.idx_q, 1, a, b))
+            else:
+                for i in range(joint.nv):
+                    self.E[target.idx_v + i, joint.idx_v + i] = 1.0
+                self._q_map.append((target.idx_q, joint.idx_q, joint.nq, 1.0, 0.0))
+
+    def expand(self, q: Array) -> Array:
+        """The expanded model's configuration at q (followers at a q_leader + b)."""
+        qe = np.zeros(self.expanded.nq)
+        for qe_i, q_i, n, a, b in self._q_map:
+            qe[qe_i:qe_i + n] = a * q[q_i:q_i + n] + b
+        return qe
+
+    def __call__(self, model: pin.Model, data: pin.Data, q: Array, v: Array) -> Array:
+        Ce = pin.computeCoriolisMatrix(self.expanded, self._data, self.expand(q), self.E @ v)
+        return self.E.T @ Ce @ self.E
+
+
+def _mimic_coefficients(joint: pin.JointModel) -> tuple[float, float]:
+    """Multiplier and offset of a Pinocchio mimic joint."""
+    extracted = joint.extract()
+    return float(extracted.scaling), float(extracted.offset)
+
+
+SINGULAR_RTOL = 1e-12
+"""A mass matrix with lambda_min <= SINGULAR_RTOL lambda_max at home is refused as singular."""
+
+URDF_TEXT_SOURCE = IN_MEMORY
+PINOCCHIO_SOURCE = "<pinocchio.Model>"
+
+
+def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = None,
+               gravity: float | None = None, strict: bool = False,
+               repair_inertia: bool = False, package_dirs: Sequence[str | Path] = (),
+               visual_model: pin.GeometryModel | None = None,
+               collision_model: pin.GeometryModel | None = None,
+               allow_bad_inertia: bool | None = None) -> RobotModel:
+    """Load a registered robot, a URDF file or text, or a Pinocchio model.
+
+    A URDF is validated first (:mod:`arbitrary_time.urdf_validation`): errors raise, defects
+    load and are listed in ``RobotModel.defects`` and issued once each as a
+    :class:`~arbitrary_time.exceptions.URDFDefectWarning`. Mimic joints follow their leader
+    (Pinocchio mimic joints: no coordinate of their own).
 
     Args:
-        source: a registered name (see ``atc-sim list``) or a path to a ``.urdf`` file.
-        lock: joint names to freeze (at the neutral/home posture); None takes the registered
-            default (e.g. Panda's fingers), () locks nothing.
-        gravity: magnitude of gravity along -z [m/s^2]; None takes the registered value, 9.81.
-        allow_bad_inertia: downgrade inertia checks to warnings (explicit opt-in).
+        source: a registered name (see ``atc-sim list``), a path to a ``.urdf`` file, URDF
+            text (a string starting with ``<``), or a ``pinocchio.Model`` (fixed base).
+        lock: joint names to freeze (at the neutral posture); None takes the registered
+            default (e.g. Panda's fingers), () locks nothing. Locking a mimicked joint locks
+            its followers too.
+        gravity: magnitude of gravity along -z [m/s^2]; None takes the registered value, 9.81
+            (a Pinocchio model keeps its own unless given).
+        strict: refuse URDF defects too (after repairs, if any).
+        repair_inertia: make every defective inertia consistent (see
+            :mod:`arbitrary_time.inertia_repair`); the changes are in ``RobotModel.repairs``.
+        package_dirs: folders that resolve ``package://`` mesh names, tried first.
+        visual_model, collision_model: geometry of a Pinocchio model ``source``.
+        allow_bad_inertia: retired (defects load by default); a DeprecationWarning.
 
     Raises:
-        ModelLoadError: unknown name, unreadable or invalid URDF, floating base, unknown joint
-            in ``lock``.
+        ModelLoadError: unknown name, unreadable or invalid URDF (``URDFValidationError``),
+            floating base, a mass matrix singular at home, unknown joint in ``lock``.
     """
-    entry: RobotEntry | None = None
+    if allow_bad_inertia is not None:
+        warnings.warn("allow_bad_inertia is retired: inertia defects load by default and "
+                      "strict=True refuses them", DeprecationWarning, stacklevel=2)
+    extra_dirs = [Path(d).expanduser().resolve() for d in package_dirs]
+    options = {"lock": None if lock is None else list(lock), "gravity": gravity,
+               "strict": bool(strict), "repair_inertia": bool(repair_inertia),
+               "package_dirs": [str(d) for d in extra_dirs]}
+    if isinstance(source, pin.Model):
+        robot = _from_pinocchio(source, lock=lock, gravity=gravity, strict=strict,
+                                geometry={k: g for k, g in (("visual", visual_model),
+                                                            ("collision", collision_model))
+                                          if g is not None}, options=options)
+        _check_home_mass_matrix(robot)
+        return robot
+    entry, path, data, dirs = _locate(source)
+    report = validate_urdf(path if path is not None else data)
+    data = report.data
+    repairs = repair_defects(report) if repair_inertia else ()
+    repaired = {r.link for r in repairs}
+    remaining = tuple(d for d in report.defects if d.link not in repaired)
+    if strict:
+        refuse_defects(remaining)
+    where = str(path) if path is not None else URDF_TEXT_SOURCE
+    names = list(entry.lock if (entry and lock is None) else (lock or ()))
+    unknown = [n for n in names if report.joint_types.get(n, "fixed") == "fixed"]
+    if unknown:
+        moving = [n for n, t in report.joint_types.items() if t != "fixed"]
+        raise ModelLoadError(f"cannot lock unknown joint(s) {unknown}; joints: "
+                             f"{', '.join(moving)}", where)
+    for mimic in report.mimics:  # a locked leader freezes its followers
+        if mimic.leader in names and mimic.joint not in names:
+            names.append(mimic.joint)
+    mimics = tuple(m for m in report.mimics if m.joint not in names)
+    root = urdf_text.parse(data)
+    urdf_text.set_inertias(root, {r.link: (r.mass_after, np.array(r.inertia_after))
+                                  for r in repairs})
+    urdf_text.resolve_mimic_chains(root, mimics)
+    reduce = names
+    if mimics and names:  # Pinocchio cannot reduce a model with mimic joints: freeze in text
+        leaders = {m.joint: m for m in report.mimics}
+        urdf_text.freeze_joints(root, {n: leaders[n].offset if n in leaders
+                                       and leaders[n].leader in names else 0.0
+                                       for n in names})
+        reduce = []
+    text = urdf_text.serialize(root)
+    full = _build(text, bool(mimics), where)
+    g = gravity if gravity is not None else (entry.gravity if entry else GRAVITY)
+    full.gravity.linear = np.array([0.0, 0.0, -float(g)])
+    model, q_ref = full, np.array(pin.neutral(full))
+    if reduce:
+        model = pin.buildReducedModel(full, [full.getJointId(n) for n in reduce], q_ref)
+        model.gravity.linear = np.array([0.0, 0.0, -float(g)])
+    robot = RobotModel(
+        model, source=entry.name if entry else where, urdf_path=path,
+        urdf_text=data.decode("utf-8"), package_dirs=[*extra_dirs, *dirs], locked=names,
+        entry=entry, geometry_base=full, geometry_text=text, reduce_geometry=reduce,
+        reference_q=q_ref, checksum=hashlib.sha256(data).hexdigest(), defects=report.defects,
+        repairs=repairs, mimics=mimics, load_options=options,
+        expanded=_build(text, False, where) if mimics else None)
+    _check_home_mass_matrix(robot)
+    for defect in remaining:
+        warnings.warn(str(defect), URDFDefectWarning, stacklevel=2)
+    return robot
+
+
+def _locate(source: str | Path) -> tuple[RobotEntry | None, Path | None, bytes, list[Path]]:
+    """Registered entry, URDF file, URDF bytes (text sources) and default package dirs."""
     text = str(source)
+    if isinstance(source, str) and text.lstrip().startswith("<"):
+        return None, None, text.encode("utf-8"), []
     if text in ROBOTS:
         entry, path, package_dirs = resolve_robot(text)
-    else:
-        path = Path(text).expanduser()
-        if not path.is_file():
-            if path.suffix.lower() != ".urdf" and "/" not in text:
-                resolve_robot(text)  # raises with the registered names
-            raise ModelLoadError("URDF file not found", str(path))
-        path = path.resolve()
-        package_dirs = [path.parent, *path.parents[:3]]
-    validate_urdf(path, allow_bad_inertia=allow_bad_inertia)
+        return entry, path, b"", list(package_dirs)
+    path = Path(text).expanduser()
+    if not path.is_file():
+        if path.suffix.lower() != ".urdf" and "/" not in text:
+            resolve_robot(text)  # raises with the registered names
+        raise ModelLoadError("URDF file not found", str(path))
+    path = path.resolve()
+    return None, path, b"", [path.parent, *path.parents[:3]]
+
+
+def _build(text: str, mimic: bool, where: str) -> pin.Model:
+    """Pinocchio's model of validated URDF text (mimic joints as Pinocchio mimic joints)."""
     try:
-        full = pin.buildModelFromUrdf(str(path))
+        full = pin.buildModelFromXML(text, mimic=mimic)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
-        raise ModelLoadError(f"Pinocchio could not build the model: {exc}", str(path)) from exc
-    for j in full.joints[1:]:
+        hint = ""
+        if mimic and "mimic" in str(exc).lower():
+            hint = " (Pinocchio needs every mimicked joint to come before its followers in " \
+                   "the kinematic tree)"
+        raise ModelLoadError(f"Pinocchio could not build the model: {exc}{hint}",
+                             where) from exc
+    _check_joints(full, where)
+    return full
+
+
+def _check_joints(model: pin.Model, where: str) -> None:
+    """A fixed-base arm with at least one moving joint."""
+    for j in model.joints[1:]:
         if j.shortname() in ("JointModelFreeFlyer", "JointModelSpherical",
                              "JointModelSphericalZYX"):
             raise ModelLoadError("floating-base or spherical root joints are not supported; "
-                                 "this toolkit controls fixed-base arms", str(path))
-    if full.nv == 0:
-        raise ModelLoadError("the URDF has no moving joint", str(path))
-    g = gravity if gravity is not None else (entry.gravity if entry else GRAVITY)
-    full.gravity.linear = np.array([0.0, 0.0, -float(g)])
-    names = list(entry.lock if (entry and lock is None) else (lock or ()))
+                                 "this toolkit controls fixed-base arms", where)
+    if model.nv == 0:
+        raise ModelLoadError("the URDF has no moving joint", where)
+
+
+def _check_home_mass_matrix(robot: RobotModel) -> None:
+    """Refuse a joint-space mass matrix that is singular (or not finite) at the home posture.
+
+    Raises:
+        URDFValidationError: naming the joint whose direction carries the smallest eigenvalue.
+    """
+    M = pin.crba(robot.model, robot.data, robot.home())
+    where = str(robot.urdf_path) if robot.urdf_path is not None else robot.source
+    if not np.all(np.isfinite(M)):
+        raise URDFValidationError("the mass matrix at the home posture is not finite", where)
+    w, vectors = np.linalg.eigh(0.5 * (M + M.T))
+    if w[0] <= SINGULAR_RTOL * max(abs(w[-1]), np.finfo(float).tiny):
+        joint = robot.joint_names[int(np.argmax(np.abs(vectors[:, 0])))]
+        raise URDFValidationError(
+            f"the joint-space mass matrix is singular at the home posture (smallest / largest "
+            f"eigenvalue {w[0] / max(abs(w[-1]), np.finfo(float).tiny):.3g}): accelerating "
+            f"joint {joint!r} moves no inertia", where, joint)
+
+
+def _from_pinocchio(model: pin.Model, *, lock: Sequence[str] | None, gravity: float | None,
+                    strict: bool, geometry: dict[str, pin.GeometryModel],
+                    options: dict[str, Any]) -> RobotModel:
+    """A RobotModel of an existing Pinocchio model (copied; bodies checked like URDF links)."""
+    full = pin.Model(model)
+    _check_joints(full, PINOCCHIO_SOURCE)
+    if any(j.shortname() == "JointModelMimic" for j in full.joints[1:]):
+        raise ModelLoadError("a pinocchio.Model with mimic joints is not accepted (its Coriolis "
+                             "matrix needs the model without them); load its URDF instead",
+                             PINOCCHIO_SOURCE)
+    if gravity is not None:
+        full.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
+    defects = _body_findings(full)
+    if strict:
+        refuse_defects(defects)
+    names = list(lock or ())
     unknown = [n for n in names if not full.existJointName(n) or n == "universe"]
     if unknown:
         raise ModelLoadError(f"cannot lock unknown joint(s) {unknown}; joints: "
-                             f"{', '.join(full.names[1:])}", str(path))
+                             f"{', '.join(full.names[1:])}", PINOCCHIO_SOURCE)
     q_ref = np.array(pin.neutral(full))
-    model = full
+    reduced = full
     if names:
         ids = [full.getJointId(n) for n in names]
-        model = pin.buildReducedModel(full, ids, q_ref)
-        model.gravity.linear = np.array([0.0, 0.0, -float(g)])
-    return RobotModel(model, source=entry.name if entry else str(path), urdf_path=path,
-                      package_dirs=package_dirs, locked=names, entry=entry, full_model=full,
-                      reference_q=q_ref)
+        if geometry:
+            reduced, geoms = pin.buildReducedModel(full, list(geometry.values()), ids, q_ref)
+            geometry = dict(zip(geometry, geoms))
+        else:
+            reduced = pin.buildReducedModel(full, ids, q_ref)
+    serialized = full.saveToString().encode("utf-8")
+    robot = RobotModel(
+        reduced, source=PINOCCHIO_SOURCE, urdf_path=None, urdf_text=None, package_dirs=[],
+        locked=names, entry=None, geometry_base=None, geometry_text=None, reduce_geometry=(),
+        reference_q=q_ref, checksum=hashlib.sha256(serialized).hexdigest(), defects=defects,
+        load_options=options, geometry_models=geometry)
+    for defect in defects:
+        warnings.warn(str(defect), URDFDefectWarning, stacklevel=3)
+    return robot
+
+
+def _body_findings(model: pin.Model) -> tuple[Defect, ...]:
+    """Errors and defects of a Pinocchio model's bodies, graded like URDF moving bodies.
+
+    Raises:
+        URDFValidationError: a body with mass <= 0 or a negative principal moment.
+    """
+    defects = []
+    for joint_id in range(1, model.njoints):
+        name, body = model.names[joint_id], model.inertias[joint_id]
+        if model.joints[joint_id].nv == 0 and model.joints[joint_id].shortname() != \
+                "JointModelMimic":
+            continue
+        if not body.mass > 0:
+            raise URDFValidationError(f"the body moved by joint {name!r} has mass "
+                                      f"{body.mass:g} kg; a moving body needs mass > 0",
+                                      PINOCCHIO_SOURCE, name)
+        moments = np.linalg.eigvalsh(body.inertia)
+        scale = 1e-12 * max(abs(float(moments.sum())), float(np.abs(moments).max()))
+        body_text = f"the body moved by joint {name!r}"
+        if moments[0] < -scale:
+            raise URDFValidationError(f"{body_text} has a negative principal moment "
+                                      f"({', '.join(f'{m:.6g}' for m in moments)} kg m^2)",
+                                      PINOCCHIO_SOURCE, name)
+        if moments[0] <= scale:
+            defects.append(Defect(PINOCCHIO_SOURCE, name, None, "inertia is not positive "
+                                  "definite", f"{body_text} is a point mass or thin rod",
+                                  "semidefinite", name))
+        elif moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+            defects.append(Defect(PINOCCHIO_SOURCE, name, None, "principal moments violate "
+                                  "the triangle inequality", f"{body_text} is simulated with "
+                                  "them as written", "triangle", name))
+    return tuple(defects)

@@ -159,8 +159,7 @@ class Simulator:
         fault_at = {f.step: f for f in faults}
         saturated = 0
         m, d = model.model, model.data
-        crba, coriolis, gravity = pin.crba, pin.computeCoriolisMatrix, \
-            pin.computeGeneralizedGravity
+        crba, coriolis, gravity = pin.crba, model.coriolis, pin.computeGeneralizedGravity
         stride = max(1, self.n_steps // 200)
         tau_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r

@@ -1,10 +1,12 @@
-"""Pre-parse validation of a URDF file, run by ``load_robot`` before Pinocchio reads it.
+"""Pre-parse validation of a URDF, run by ``load_robot`` before Pinocchio reads it.
 
 Pinocchio (through urdfdom) loads negative masses and non-physical inertia tensors without
 complaint, and urdfdom replaces an ``<inertial>`` it cannot parse by a massless one, logging a
 line on stderr only. :func:`validate_urdf` therefore reads the file itself, with the standard
-library's expat parser (for line numbers), and raises :class:`URDFValidationError` naming the
-file, the link or joint and the line. The checks, in order:
+library's expat parser (for line numbers), and sorts what it finds in two grades.
+
+*Errors* raise :class:`URDFValidationError` naming the file, the link or joint and the line:
+the model is unsafe to read or cannot be simulated. In order:
 
 1. file: exists, at most :data:`MAX_FILE_BYTES`, not empty, UTF-8;
 2. XML: well formed, no DTD subset (entity expansion, external entities, attribute defaults),
@@ -12,12 +14,21 @@ file, the link or joint and the line. The checks, in order:
    :data:`MAX_ATTRIBUTES` attributes per element (these bounds keep any file's check short);
 3. structure: ``<robot name>`` root, unique material names, named and unique links and joints,
    known joint types (no ``floating``: fixed-base arms only), parent and child links that
-   exist, ``<limit>`` where urdfdom requires it, one tree with one root link;
+   exist, ``<limit>`` where urdfdom requires it, one tree with one root link, ``<mimic>`` on
+   a revolute or prismatic joint naming another existing one, neither itself nor a cycle;
 4. numbers: every number read is finite, written as urdfdom parses it, with the right count of
    components and a plausible magnitude; joint axes are non-zero;
-5. inertia: no negative mass, a positive-definite tensor obeying the triangle inequality on
-   every link with mass, and positive mass on every moving body (a link plus the links fixed to
-   it). ``allow_bad_inertia=True`` turns only these checks into warnings.
+5. inertia of moving bodies (a *moving body* is the child link of a moving joint plus the
+   links fixed to it, which Pinocchio merges into one body): no negative mass, no negative
+   principal moment (negative kinetic energy), and a positive total mass.
+
+*Defects* are physically inconsistent but simulable values; the model loads and each defect is
+reported once as a :class:`Defect` (file, link, line, what is wrong, what it does to the
+simulation): a tensor violating the triangle inequality I1 + I2 >= I3, a zero principal moment
+(a point mass or a thin rod), an inertia tensor on a link without mass, and anything at all on
+the links that never move (the root and the links welded to it, which the dynamics never see).
+``strict=True`` turns every defect into an error. ``load_robot`` adds one error after Pinocchio
+has built the model: a joint-space mass matrix that is singular at the home posture.
 """
 
 from __future__ import annotations
@@ -119,15 +130,98 @@ class _Joint:
     parent: str
     child: str
     line: int
+    mimic: tuple[str, float, float, int] | None = None  # leader, multiplier, offset, line
+
+
+STATIC_EFFECT = "no effect: the link is welded to the root and never moves"
+
+
+@dataclass(frozen=True)
+class Defect:
+    """A physically inconsistent but simulable value in a URDF.
+
+    Attributes:
+        path: the URDF file (or ``<urdf string>``).
+        link: the link the defect is about.
+        line: the source line of its ``<inertial>`` (or ``<link>``).
+        what: what is wrong.
+        effect: what it does to the simulation.
+        kind: ``negative_mass``, ``massless_inertia``, ``not_positive``, ``semidefinite`` or
+            ``triangle``.
+        joint: the moving joint whose body holds the link, "" if the link never moves.
+    """
+
+    path: str
+    link: str
+    line: int | None
+    what: str
+    effect: str
+    kind: str
+    joint: str = ""
+
+    def __str__(self) -> str:
+        where = f", line {self.line}" if self.line is not None else ""
+        return f"{self.path}, link {self.link!r}{where}: {self.what}; {self.effect}"
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-friendly dict (also carries the one-line text)."""
+        return {"link": self.link, "line": self.line, "kind": self.kind, "what": self.what,
+                "effect": self.effect, "joint": self.joint, "text": str(self)}
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A joint that follows another: q_joint = multiplier * q_leader + offset.
+
+    Chains (a mimic of a mimic) are resolved to the independent leader.
+    """
+
+    joint: str
+    leader: str
+    multiplier: float
+    offset: float
+    line: int
+
+
+@dataclass(frozen=True)
+class LinkInertia:
+    """A link's inertial values as written (``mass`` None: no ``<inertial>``)."""
+
+    name: str
+    mass: float | None
+    inertia: np.ndarray | None
+    line: int | None
+    joint: str  # the moving joint whose body holds the link, "" if it never moves
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """What :func:`validate_urdf` found in a URDF that it did not refuse.
+
+    Attributes:
+        path: the file (or ``<urdf string>``).
+        defects: the defects, in file order.
+        mimics: the mimic joints, chains resolved to their independent leader.
+        links: every link's inertial values, by name.
+        joint_types: every joint's type, by name.
+        data: the bytes that were checked.
+    """
+
+    path: str
+    defects: tuple[Defect, ...]
+    mimics: tuple[Mimic, ...]
+    links: dict[str, LinkInertia]
+    joint_types: dict[str, str]
+    data: bytes = b""
 
 
 class _Checker:
-    """Raises the errors of one validation run (or warns, for opted-in inertia faults)."""
+    """Raises the errors of one validation run and collects its defects."""
 
-    def __init__(self, path: Path, allow_bad_inertia: bool) -> None:
-        self.path = str(path)
-        self.allow_bad_inertia = allow_bad_inertia
+    def __init__(self, path: str) -> None:
+        self.path = path
         self.data = b""
+        self.defects: list[Defect] = []
         self._breaks: dict[int, frozenset[str]] = {}
 
     def raw_breaks(self, element: _Element) -> frozenset[str]:
@@ -139,13 +233,6 @@ class _Checker:
     def fail(self, what: str, element: str = "", line: int | None = None) -> NoReturn:
         """Raise URDFValidationError for this file."""
         raise URDFValidationError(what, self.path, element, line)
-
-    def bad_inertia(self, what: str, element: str, line: int | None) -> None:
-        """Raise, or warn with the same message if the caller allowed bad inertia."""
-        error = URDFValidationError(what, self.path, element, line)
-        if not self.allow_bad_inertia:
-            raise error
-        warnings.warn(str(error), UserWarning)
 
 
 @dataclass(frozen=True)
@@ -160,32 +247,66 @@ class _Owner:
         """Raise URDFValidationError naming this link or joint."""
         self.checker.fail(f"{self.kind} {self.name!r}: {what}", self.name, line)
 
-    def bad_inertia(self, what: str, line: int | None) -> None:
-        """Raise or warn about a non-physical mass or inertia of this link."""
-        self.checker.bad_inertia(f"{self.kind} {self.name!r}: {what}", self.name, line)
 
-
-def validate_urdf(path: Path, *, allow_bad_inertia: bool = False) -> None:
-    """Check a URDF file before Pinocchio parses it.
+def validate_urdf(source: Path | str | bytes, *, strict: bool = False,
+                  allow_bad_inertia: bool | None = None) -> ValidationReport:
+    """Check a URDF before Pinocchio parses it.
 
     Args:
-        path: the URDF file.
-        allow_bad_inertia: report negative or zero masses and non-physical inertia tensors as
-            warnings instead of errors (explicit opt-in); every other check stays an error.
+        source: the URDF file, or its text as ``bytes`` (an in-memory URDF).
+        strict: refuse defects too (the first one is raised, with the count of the others).
+        allow_bad_inertia: retired; defects load by default now (a DeprecationWarning).
+
+    Returns:
+        The defects and mimic joints found.
 
     Raises:
-        URDFValidationError: the file is unreadable, not well-formed XML, not a URDF tree, has
-            unreadable numbers, or (unless allowed) describes non-physical inertia.
+        URDFValidationError: an error (see the module docstring), or a defect when ``strict``.
     """
-    checker = _Checker(Path(path), allow_bad_inertia)
-    checker.data = _read_file(Path(path), checker)
+    if allow_bad_inertia is not None:
+        warnings.warn("allow_bad_inertia is retired: inertia defects load by default and "
+                      "strict=True refuses them", DeprecationWarning, stacklevel=2)
+    if isinstance(source, bytes):
+        checker = _Checker(IN_MEMORY)
+        checker.data = _check_bytes(source, checker)
+    else:
+        checker = _Checker(str(source))
+        checker.data = _read_file(Path(source), checker)
     root = _parse_xml(checker.data, checker)
     _check_robot_element(root, checker)
     _check_materials(root, checker)
     links = _read_links(root, checker)
     joints = _read_joints(root, links, checker)
     children = _check_tree(links, joints, checker)
-    _check_inertias(links, joints, children, checker)
+    mimics = _check_mimics(joints, checker)
+    movers = _movers(links, joints, children)
+    _check_inertias(links, joints, children, movers, checker)
+    report = ValidationReport(
+        checker.path, tuple(checker.defects), mimics,
+        {n: LinkInertia(n, k.mass, k.inertia, k.inertial_line or k.line, movers[n])
+         for n, k in links.items()},
+        {j.name: j.type for j in joints}, checker.data)
+    if strict:
+        refuse_defects(report.defects)
+    return report
+
+
+def refuse_defects(defects: tuple[Defect, ...] | list[Defect]) -> None:
+    """Raise for the first defect (``strict`` mode), counting the others.
+
+    Raises:
+        URDFValidationError: if there is any defect.
+    """
+    if not defects:
+        return
+    first = defects[0]
+    more = f" (and {len(defects) - 1} more defect(s))" if len(defects) > 1 else ""
+    raise URDFValidationError(f"link {first.link!r}: {first.what}; strict mode refuses "
+                              f"defects{more}", first.path, first.link, first.line)
+
+
+IN_MEMORY = "<urdf string>"
+"""The name of a URDF given as text in messages."""
 
 
 # --- file and XML ---------------------------------------------------------------------------
@@ -200,6 +321,11 @@ def _read_file(path: Path, checker: _Checker) -> bytes:
             data = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         checker.fail(f"cannot read the file: {exc.strerror or exc}")
+    return _check_bytes(data, checker)
+
+
+def _check_bytes(data: bytes, checker: _Checker) -> bytes:
+    """Refuse oversized, empty and non-UTF-8 text."""
     if len(data) > MAX_FILE_BYTES:
         checker.fail(f"file is larger than {MAX_FILE_BYTES // 2**20} MB; refusing to parse it")
     if not data.strip():
@@ -444,7 +570,19 @@ def _read_joint(element: _Element, links: dict[str, _Link], owner: _Owner) -> _J
     _check_limit(element, kind, owner)
     _check_dynamics(element, owner)
     _check_safety_controller(element, owner)
-    return _Joint(owner.name, kind, parent, child, element.line)
+    return _Joint(owner.name, kind, parent, child, element.line, _read_mimic(element, owner))
+
+
+def _read_mimic(element: _Element, owner: _Owner) -> tuple[str, float, float, int] | None:
+    """Optional ``<mimic joint multiplier offset>``: leader name, multiplier, offset, line."""
+    mimic = _only(element, "mimic", owner)
+    if mimic is None:
+        return None
+    leader = mimic.attrib.get("joint", "")
+    if not leader:
+        owner.fail("<mimic> has no joint attribute", mimic.line)
+    return (leader, _scalar(mimic, "multiplier", owner, default=1.0, bound=MAX_LENGTH),
+            _scalar(mimic, "offset", owner, default=0.0, bound=MAX_LENGTH), mimic.line)
 
 
 def _link_reference(element: _Element, tag: str, links: dict[str, _Link],
@@ -559,12 +697,72 @@ def _fail_cycle(start: str, parent_of: dict[str, _Joint], checker: _Checker) -> 
     _Owner(checker, "joint", joint.name).fail(f"the joints form a cycle ({names})", joint.line)
 
 
+# --- mimic joints -----------------------------------------------------------------------
+_MIMIC_TYPES = frozenset({"revolute", "prismatic"})  # one coordinate, q = a q_leader + b
+
+
+def _check_mimics(joints: list[_Joint], checker: _Checker) -> tuple[Mimic, ...]:
+    """Each ``<mimic>`` names another existing moving joint of its size, with no cycle.
+
+    Returns the mimics with chains resolved: if A follows B (a, b) and B follows C (c, d),
+    A follows C with multiplier a c and offset a d + b.
+    """
+    by_name = {j.name: j for j in joints}
+    for joint in joints:
+        if joint.mimic is None:
+            continue
+        owner = _Owner(checker, "joint", joint.name)
+        leader, _, _, line = joint.mimic
+        if leader == joint.name:
+            owner.fail("<mimic> names the joint itself", line)
+        if leader not in by_name:
+            owner.fail(f"<mimic> names joint {leader!r}, which is not defined", line)
+        if joint.type not in _MIMIC_TYPES:
+            owner.fail(f"a {joint.type} joint cannot mimic another joint (only revolute and "
+                       "prismatic joints can)", line)
+        if by_name[leader].type not in _MIMIC_TYPES:
+            owner.fail(f"<mimic> names {by_name[leader].type} joint {leader!r}; a joint can "
+                       "only follow a revolute or prismatic joint", line)
+    resolved = []
+    for joint in joints:
+        if joint.mimic is None:
+            continue
+        multiplier, offset, seen = 1.0, 0.0, [joint.name]
+        current = joint
+        while current.mimic is not None:
+            leader, a, b, _ = current.mimic
+            multiplier, offset = multiplier * a, offset * a + b  # compose the affine maps
+            if leader in seen:
+                names = " -> ".join(repr(n) for n in [*seen, leader])
+                _Owner(checker, "joint", joint.name).fail(
+                    f"the <mimic> joints form a cycle ({names})", joint.mimic[3])
+            seen.append(leader)
+            current = by_name[leader]
+        resolved.append(Mimic(joint.name, current.name, multiplier, offset, joint.mimic[3]))
+    return tuple(resolved)
+
+
 # --- inertia ----------------------------------------------------------------------------
+def _movers(links: dict[str, _Link], joints: list[_Joint],
+            children: dict[str, list[_Joint]]) -> dict[str, str]:
+    """For every link, the moving joint whose body holds it ("" for links that never move)."""
+    parent_of = {j.child: j for j in joints}
+    movers: dict[str, str] = {}
+    for name in links:
+        link, joint = name, parent_of.get(name)
+        while joint is not None and joint.type == "fixed":
+            link = joint.parent
+            joint = parent_of.get(link)
+        movers[name] = joint.name if joint is not None else ""
+    return movers
+
+
 def _check_inertias(links: dict[str, _Link], joints: list[_Joint],
-                    children: dict[str, list[_Joint]], checker: _Checker) -> None:
-    """Each link's inertia is physical and each moving body has positive mass."""
+                    children: dict[str, list[_Joint]], movers: dict[str, str],
+                    checker: _Checker) -> None:
+    """Errors on moving bodies, defects elsewhere; every moving body has positive mass."""
     for link in links.values():
-        _check_link_inertia(link, _Owner(checker, "link", link.name))
+        _check_link_inertia(link, movers[link.name], checker)
     for joint in joints:
         if joint.type == "fixed":
             continue
@@ -572,31 +770,51 @@ def _check_inertias(links: dict[str, _Link], joints: list[_Joint],
         mass = sum(links[n].mass or 0.0 for n in body)
         if not mass > 0:
             fixed = f" (with the {len(body) - 1} link(s) fixed to it)" if len(body) > 1 else ""
-            _Owner(checker, "link", joint.child).bad_inertia(
+            _Owner(checker, "link", joint.child).fail(
                 f"is moved by {joint.type} joint {joint.name!r} but has total mass {mass:g} kg"
                 f"{fixed}; a moving body needs mass > 0", links[joint.child].line)
 
 
-def _check_link_inertia(link: _Link, owner: _Owner) -> None:
-    """Mass >= 0; with mass, a positive-definite tensor obeying the triangle inequality."""
+def _check_link_inertia(link: _Link, mover: str, checker: _Checker) -> None:
+    """Grade one link's mass and tensor: errors on a moving body, defects otherwise."""
     if link.mass is None or link.inertia is None:
         return
     line = link.inertial_line
+    body = f"the body moved by joint {mover!r}"
+
+    def defect(kind: str, what: str, effect: str) -> None:
+        checker.defects.append(Defect(checker.path, link.name, line, what,
+                                      effect if mover else STATIC_EFFECT, kind, mover))
+
     if link.mass < 0:
-        owner.bad_inertia(f"mass {link.mass:g} kg is negative", line)
+        if mover:
+            _Owner(checker, "link", link.name).fail(f"mass {link.mass:g} kg is negative", line)
+        defect("negative_mass", f"mass {link.mass:g} kg is negative", "")
         return
     if link.mass == 0:
         if np.any(link.inertia):
-            owner.bad_inertia("mass is 0 but the inertia tensor is not zero", line)
+            trace = float(np.trace(link.inertia))
+            defect("massless_inertia", "mass is 0 but the inertia tensor is not zero",
+                   f"{body} carries this rotational inertia (trace {trace:.4g} kg m^2) "
+                   "without any mass")
         return
     moments = np.linalg.eigvalsh(link.inertia)
-    trace = float(np.sum(moments))
-    if moments[0] <= _PD_RTOL * abs(trace):
-        owner.bad_inertia(f"inertia tensor is not positive definite (principal moments "
-                          f"{_moments(moments)} kg m^2)", line)
-    elif moments[0] + moments[1] < moments[2] - _TRIANGLE_RTOL * trace:
-        owner.bad_inertia(f"principal moments {_moments(moments)} kg m^2 violate the triangle "
-                          "inequality I1 + I2 >= I3", line)
+    scale = _PD_RTOL * max(abs(float(np.sum(moments))), float(np.abs(moments).max()))
+    if moments[0] < -scale:
+        what = f"inertia tensor has a negative principal moment ({_moments(moments)} kg m^2)"
+        if mover:
+            _Owner(checker, "link", link.name).fail(
+                f"{what}: the kinetic energy of some motions would be negative", line)
+        defect("not_positive", what, "")
+    elif moments[0] <= scale:
+        defect("semidefinite", f"inertia tensor is not positive definite (principal moments "
+               f"{_moments(moments)} kg m^2)", f"{body} is simulated as a point mass or thin "
+               "rod, without rotational inertia about some axis")
+    elif moments[0] + moments[1] < moments[2] - _TRIANGLE_RTOL * float(np.sum(moments)):
+        short = (moments[2] - moments[0] - moments[1]) / moments[2]
+        defect("triangle", f"principal moments {_moments(moments)} kg m^2 violate the "
+               f"triangle inequality I1 + I2 >= I3 by {100 * short:.2g} %",
+               f"no rigid body has these moments; {body} is simulated with them as written")
 
 
 def _moments(moments: np.ndarray) -> str:
