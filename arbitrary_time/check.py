@@ -272,7 +272,9 @@ def _mesh_lines(report: CheckReport) -> list[str]:
     lines = [f"meshes   {len(report.meshes)} visual mesh files: "
              f"{len(report.meshes) - len(missing)} resolved, {len(missing)} missing"]
     for mesh in missing:
-        where = ", ".join(str(p) for p in mesh.candidates) or "unsupported URI scheme"
+        where = ", ".join(str(p) for p in mesh.candidates) or (
+            "nowhere: no package directory" if mesh.filename.startswith("package://")
+            or "://" not in mesh.filename else "nowhere: unsupported URI scheme")
         lines.append(f"         missing {mesh.filename} (looked for: {where})")
     return lines
 
@@ -356,8 +358,8 @@ def _independent_urdf(text: str) -> yourdfpy.URDF:
 
 
 def _kinematics(model: RobotModel, q: Array, v: Array, a: Array) -> float:
-    urdf = _independent_urdf(model.urdf_text)
-    cfg = {}
+    urdf = _independent_urdf(model.kinematics_text)
+    cfg = dict.fromkeys(urdf.actuated_joint_names, 0.0)  # locked joints at zero (cached object)
     for name, kind in zip(model.joint_names, model.joint_types):  # yourdfpy moves the mimics
         i = model.model.joints[model.model.getJointId(name)].idx_q
         cfg[name] = float(np.arctan2(q[i + 1], q[i])) if kind == "continuous" else float(q[i])

@@ -18,6 +18,7 @@ from .exceptions import (
     ClaimsFailed,
     ResultIOError,
     SimulationError,
+    URDFDefectWarning,
 )
 from .progress import ProgressBar, compile_notice
 
@@ -65,7 +66,26 @@ def _add_robot_args(p: argparse.ArgumentParser, required: bool = False) -> None:
     g = p.add_mutually_exclusive_group(required=required)
     g.add_argument("--robot", metavar="NAME", help="registered robot (see 'atc-sim list')")
     g.add_argument("--urdf", metavar="PATH", help="path to a URDF file")
-    add_config_flags(p, only=("lock",))
+    add_config_flags(p, only=ROBOT_FIELDS)
+    p.add_argument("--package-dir", action="append", metavar="DIR", dest="package_dirs",
+                   default=argparse.SUPPRESS,
+                   help="folder resolving package:// mesh names (repeatable)")
+    p.add_argument("--allow-bad-inertia", action=_Retired, help=argparse.SUPPRESS)
+
+
+ROBOT_FIELDS = ("lock", "strict", "repair_inertia")
+"""Configuration fields every command that loads a robot takes as flags."""
+
+
+class _Retired(argparse.Action):
+    """A flag kept for compatibility that has no effect any more (says so once)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        sys.stderr.write("warning: --allow-bad-inertia is retired: defects load by default, "
+                         "--strict refuses them, --repair-inertia repairs them\n")
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
@@ -76,7 +96,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE",
                    help="TOML file (or a run's metadata.json) with the same keys as these flags; "
                         "flags override it")
-    add_config_flags(p, only=[f for f in _config_fields() if f != "lock"])
+    add_config_flags(p, only=[f for f in _config_fields() if f not in ROBOT_FIELDS])
     p.add_argument("--rate-source", choices=tuple(RATE_SOURCES),
                    help="shortcut for --observer-param rate_source=NAME (oracle is an ablation "
                         "that reads the true torque)")
@@ -129,8 +149,6 @@ def get_argument_parser() -> argparse.ArgumentParser:
                            help="dynamics doctor: joints, mass, meshes, identity residuals")
     _add_robot_args(check, required=True)
     check.add_argument("--samples", type=int, default=5, help="random states to test")
-    check.add_argument("--allow-bad-inertia", action="store_true",
-                       help="downgrade inertia checks to warnings (explicit opt-in)")
     check.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
     paper = sub.add_parser("paper", formatter_class=_Formatter,
@@ -170,6 +188,8 @@ def _config_from_args(args: argparse.Namespace):
     changes = config_changes(args, config)
     if args.robot or args.urdf:
         changes["robot"] = args.robot or str(Path(args.urdf).expanduser().resolve())
+    if getattr(args, "package_dirs", None):
+        changes["package_dirs"] = [*config.package_dirs, *_folders(args.package_dirs)]
     if args.rate_source is not None:
         merge_into_table(changes, config, "observer_params", {"rate_source": args.rate_source})
     if args.reference_csv:
@@ -183,11 +203,11 @@ def _config_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .config import to_toml
     from .metrics import summarize
-    from .model import load_robot
-    from .simulation import simulate
+    from .simulation import robot_from_config, simulate
 
     config = _config_from_args(args)
-    model = load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+    model = robot_from_config(config)
+    report_robot(model)
     out = Path(args.out) if args.out else Path("atc-out") / model.name
     compile_notice(enabled=not args.quiet)
     steps = max(1, round(config.duration / config.control_period))
@@ -218,6 +238,9 @@ def _save_run(result, config, out: Path, to_toml, summarize) -> dict[str, Any]:
     summary["status"] = result.status
     summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
     summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
+    robot = result.metadata.get("robot", {})
+    summary["urdf_defects"] = [d["text"] for d in robot.get("defects", [])]
+    summary["inertia_repairs"] = [r["link"] for r in robot.get("repairs", [])]
     _write_text(out / "config.toml", to_toml(config))
     _write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
@@ -292,7 +315,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     source = args.robot or args.urdf
     model = load_robot(source, lock=getattr(args, "lock", None),
-                       allow_bad_inertia=args.allow_bad_inertia)
+                       strict=getattr(args, "strict", False),
+                       repair_inertia=getattr(args, "repair_inertia", False),
+                       package_dirs=_folders(getattr(args, "package_dirs", ())))
     report = check_robot(model, samples=args.samples)
     print(format_report(report))
     require_pass(report)
@@ -341,15 +366,13 @@ def _replay_extras(result, model) -> dict[str, Any]:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .model import load_robot
     from .results import SimulationResult
+    from .simulation import robot_from_metadata
     from .visualization import replay_live, write_html
 
     result = SimulationResult.load(args.directory)
-    cfg = result.metadata.get("config", {})
-    robot = result.metadata.get("robot", {})
-    model = load_robot(robot.get("source", cfg.get("robot", "")), lock=cfg.get("lock"),
-                       gravity=cfg.get("gravity"))
+    model = robot_from_metadata(result.metadata)
+    report_robot(model)
     extras = _replay_extras(result, model)
     if not args.ghost:
         extras.pop("q_ghost", None)
@@ -361,6 +384,23 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                 port=args.port, on_ready=lambda url: print(f"viewer at {url}", flush=True),
                 **extras)
     return EXIT_OK
+
+
+def report_robot(model) -> None:
+    """Print the robot's URDF defects (one line each) and its inertia repairs on stderr."""
+    from .inertia_repair import format_repairs
+
+    repaired = {r.link for r in model.repairs}
+    for defect in model.defects:
+        if defect.link not in repaired:
+            sys.stderr.write(f"warning: URDF defect: {defect}\n")
+    if model.repairs:
+        sys.stderr.write(f"repaired the inertia of {len(model.repairs)} link(s) "
+                         f"(--repair-inertia):\n{format_repairs(model.repairs)}\n")
+
+
+def _folders(paths) -> list[str]:
+    return [str(Path(p).expanduser().resolve()) for p in paths or ()]
 
 
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
@@ -391,6 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         if "--debug" not in argv:
             warnings.showwarning = _show_warning
+        warnings.simplefilter("ignore", URDFDefectWarning)  # report_robot prints them
         return _main(argv)
 
 

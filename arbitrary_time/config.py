@@ -28,6 +28,13 @@ class SimulationConfig(Params):
         default_text="the robot's own, e.g. Panda's fingers")
     gravity: float | None = param(None, "any", "m/s^2", "gravity along -z",
                                   default_text="the robot's own")
+    strict: bool = param(False, doc="refuse URDF defects too (physically inconsistent but "
+                         "simulable values)")
+    repair_inertia: bool = param(False, doc="make every defective link inertia consistent "
+                                 "(printed as a table and recorded, so a replay repeats it)")
+    package_dirs: tuple[str, ...] = param(
+        (), doc="folder resolving package:// mesh names (repeatable)", kind="names",
+        flag="package-dir", metavar="DIR", cli=False)
     duration: float = param(10.0, "positive", "s", "simulated time")
     control_period: float = param(1e-4, "positive", "s", "observer/controller period h")
     plant_step: float | None = param(None, "positive", "s",
@@ -157,7 +164,8 @@ def _torque_limit(value: Any) -> str | tuple[float, ...]:
 def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> SimulationConfig:
     """Read a TOML file (or a run's metadata.json) into a SimulationConfig.
 
-    A relative ``robot`` path or ``reference_params.path`` is resolved against the file's folder.
+    A relative ``robot`` path, ``package_dirs`` entry or ``reference_params.path`` is resolved
+    against the file's folder.
 
     Raises:
         ConfigError: unreadable file, bad TOML/JSON, unknown keys, bad values.
@@ -184,6 +192,10 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
     if isinstance(robot, str) and (robot.endswith(".urdf") or "/" in robot):
         if not Path(robot).is_absolute():
             data["robot"] = str((path.parent / robot).resolve())
+    dirs = data.get("package_dirs")
+    if isinstance(dirs, list):
+        data["package_dirs"] = [str((path.parent / d).resolve()) if isinstance(d, str) else d
+                                for d in dirs]
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():

@@ -84,6 +84,10 @@ class URDFDefectWarning(UserWarning):
     """
 
 
+class MeshFallbackWarning(UserWarning):
+    """A mesh the viewer cannot draw is drawn as a substitute shape (named in the message)."""
+
+
 class SimulationError(ArbitraryTimeError):
     """A simulation stopped before its end; `result` holds what was computed."""
 

@@ -44,7 +44,7 @@ class Repair:
         kind: the defect repaired (``Defect.kind``).
         mass_before, mass_after: [kg].
         moments_before, moments_after: principal moments, ascending [kg m^2].
-        inertia_after: the repaired tensor in the link's inertial frame [kg m^2].
+        inertia_after: the repaired tensor in the link's inertial frame [kg m^2], row by row.
     """
 
     link: str
@@ -54,7 +54,7 @@ class Repair:
     mass_after: float
     moments_before: tuple[float, float, float]
     moments_after: tuple[float, float, float]
-    inertia_after: tuple[tuple[float, float, float], ...]
+    inertia_after: tuple[tuple[float, ...], ...]
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-friendly dict."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import warnings
 from pathlib import Path
@@ -86,7 +87,7 @@ class RobotModel:
                  defects: Sequence[Defect] = (), repairs: Sequence[Repair] = (),
                  mimics: Sequence[Mimic] = (), load_options: dict[str, Any] | None = None,
                  geometry_models: dict[str, pin.GeometryModel] | None = None,
-                 expanded: pin.Model | None = None) -> None:
+                 expanded: pin.Model | None = None, chains: Sequence[Mimic] = ()) -> None:
         self.model = model
         self.data = model.createData()
         self.source = source
@@ -105,6 +106,7 @@ class RobotModel:
         self._reduce_geometry = tuple(reduce_geometry)
         self._reference_q = reference_q
         self._geometry_models = dict(geometry_models or {})
+        self._chains = tuple(chains)
         self._joints = [j for j in model.joints[1:] if j.nv > 0]  # mimic joints have none
         self.joint_names: tuple[str, ...] = tuple(
             model.names[j.id] for j in self._joints)
@@ -278,6 +280,20 @@ class RobotModel:
             _, geom = pin.buildReducedModel(self._geometry_base, geom, ids, self._reference_q)
         return geom
 
+    @functools.cached_property
+    def kinematics_text(self) -> str | None:
+        """The URDF as given, with mimic chains pointed at their independent leader.
+
+        What an independent URDF reader (yourdfpy, in ``atc-sim check``) should see: it does
+        not follow a mimic of a mimic.
+        """
+        if self.urdf_text is None or not any(
+                m.leader != _direct_leader(m, self.urdf_text) for m in self._chains):
+            return self.urdf_text
+        root = urdf_text.parse(self.urdf_text)
+        urdf_text.resolve_mimic_chains(root, self._chains)
+        return urdf_text.serialize(root)
+
     @property
     def geometry_text(self) -> str | None:
         """The URDF text the geometry is built from (None for a Pinocchio model)."""
@@ -354,6 +370,15 @@ def _mimic_coefficients(joint: pin.JointModel) -> tuple[float, float]:
     return float(extracted.scaling), float(extracted.offset)
 
 
+def _direct_leader(mimic: Mimic, text: str) -> str:
+    """The joint a follower's ``<mimic>`` names in the text (before chains are resolved)."""
+    for joint in urdf_text.parse(text).findall("joint"):
+        if joint.get("name") == mimic.joint:
+            element = joint.find("mimic")
+            return element.get("joint", "") if element is not None else ""
+    return ""
+
+
 SINGULAR_RTOL = 1e-12
 """A mass matrix with lambda_min <= SINGULAR_RTOL lambda_max at home is refused as singular."""
 
@@ -379,14 +404,15 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
             text (a string starting with ``<``), or a ``pinocchio.Model`` (fixed base).
         lock: joint names to freeze (at the neutral posture); None takes the registered
             default (e.g. Panda's fingers), () locks nothing. Locking a mimicked joint locks
-            its followers too.
+            its followers too, at their offset.
         gravity: magnitude of gravity along -z [m/s^2]; None takes the registered value, 9.81
             (a Pinocchio model keeps its own unless given).
         strict: refuse URDF defects too (after repairs, if any).
         repair_inertia: make every defective inertia consistent (see
             :mod:`arbitrary_time.inertia_repair`); the changes are in ``RobotModel.repairs``.
         package_dirs: folders that resolve ``package://`` mesh names, tried first.
-        visual_model, collision_model: geometry of a Pinocchio model ``source``.
+        visual_model: visual geometry of a Pinocchio model ``source``.
+        collision_model: collision geometry of a Pinocchio model ``source``.
         allow_bad_inertia: retired (defects load by default); a DeprecationWarning.
 
     Raises:
@@ -442,6 +468,9 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
     g = gravity if gravity is not None else (entry.gravity if entry else GRAVITY)
     full.gravity.linear = np.array([0.0, 0.0, -float(g)])
     model, q_ref = full, np.array(pin.neutral(full))
+    for mimic in report.mimics:  # a frozen follower of a frozen leader sits at its offset
+        if mimic.joint in reduce and mimic.leader in reduce:
+            q_ref[full.joints[full.getJointId(mimic.joint)].idx_q] = mimic.offset
     if reduce:
         model = pin.buildReducedModel(full, [full.getJointId(n) for n in reduce], q_ref)
         model.gravity.linear = np.array([0.0, 0.0, -float(g)])
@@ -450,7 +479,7 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
         urdf_text=data.decode("utf-8"), package_dirs=[*extra_dirs, *dirs], locked=names,
         entry=entry, geometry_base=full, geometry_text=text, reduce_geometry=reduce,
         reference_q=q_ref, checksum=hashlib.sha256(data).hexdigest(), defects=report.defects,
-        repairs=repairs, mimics=mimics, load_options=options,
+        repairs=repairs, mimics=mimics, load_options=options, chains=report.mimics,
         expanded=_build(text, False, where) if mimics else None)
     _check_home_mass_matrix(robot)
     for defect in remaining:

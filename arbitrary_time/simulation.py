@@ -27,9 +27,15 @@ from . import __version__
 from .config import SimulationConfig
 from .controllers import AdmittanceModel, Controller, make_controller
 from .environments import Environment, make_environment
-from .exceptions import ConfigError, ParameterError, SimulationDiverged, SimulationInterrupted
+from .exceptions import (
+    ConfigError,
+    ModelLoadError,
+    ParameterError,
+    SimulationDiverged,
+    SimulationInterrupted,
+)
 from .integrators import Plant, substeps
-from .model import RobotModel, load_robot
+from .model import PINOCCHIO_SOURCE, URDF_TEXT_SOURCE, RobotModel, load_robot
 from .observers import Observer, make_observer
 from .provenance import provenance
 from .references import Reference, make_reference
@@ -286,7 +292,7 @@ class Simulator:
 def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -> Simulator:
     """Construct every block of a run from its configuration."""
     if model is None:
-        model = load_robot(config.robot, lock=config.lock, gravity=config.gravity)
+        model = robot_from_config(config)
     else:
         _check_model_matches(config, model)
     h = config.control_period
@@ -341,11 +347,43 @@ def _check_model_matches(config: SimulationConfig, model: RobotModel) -> None:
     if config.robot == model.source:
         return
     path = Path(config.robot).expanduser()
-    if path.suffix.lower() == ".urdf" and path.resolve() == Path(model.urdf_path).resolve():
+    if path.suffix.lower() == ".urdf" and model.urdf_path is not None \
+            and path.resolve() == Path(model.urdf_path).resolve():
         return
     raise ConfigError(f"the configuration names robot {config.robot!r} but the model passed is "
                       f"{model.name!r} (source {model.source!r}); set robot = {model.source!r} "
                       f"or leave the model out", "config.robot")
+
+
+def robot_from_config(config: SimulationConfig) -> RobotModel:
+    """The robot a configuration names, loaded with its lock, gravity and URDF options."""
+    return load_robot(config.robot, lock=config.lock, gravity=config.gravity,
+                      strict=config.strict, repair_inertia=config.repair_inertia,
+                      package_dirs=config.package_dirs)
+
+
+def robot_from_metadata(metadata: dict[str, Any]) -> RobotModel:
+    """The robot of a saved run, rebuilt as it was simulated (lock, gravity, strict, repairs).
+
+    Raises:
+        ModelLoadError: the run's robot was a ``pinocchio.Model`` (nothing to reload), or it
+            cannot be loaded.
+    """
+    robot, cfg = metadata.get("robot", {}), metadata.get("config", {})
+    source = robot.get("source", cfg.get("robot", ""))
+    if source == PINOCCHIO_SOURCE:
+        raise ModelLoadError("this run's robot was a pinocchio.Model given through the API; "
+                             "replay it from Python (arbitrary_time.visualization.write_html)",
+                             "metadata.json")
+    if source == URDF_TEXT_SOURCE:
+        source = robot.get("urdf_text") or ""
+    load = robot.get("load")
+    if not isinstance(load, dict):  # recorded before the load options were
+        load = {"lock": cfg.get("lock"), "gravity": cfg.get("gravity")}
+    return load_robot(source, lock=load.get("lock"), gravity=load.get("gravity"),
+                      strict=bool(load.get("strict", False)),
+                      repair_inertia=bool(load.get("repair_inertia", False)),
+                      package_dirs=load.get("package_dirs") or ())
 
 
 def _torque_limit(config: SimulationConfig, model: RobotModel) -> np.ndarray | None:
@@ -367,11 +405,25 @@ def _torque_limit(config: SimulationConfig, model: RobotModel) -> np.ndarray | N
 
 
 def robot_metadata(model: RobotModel) -> dict[str, Any]:
-    """Where the robot came from, and a checksum of its URDF."""
-    return {"name": model.name, "source": model.source, "urdf": str(model.urdf_path),
-            "urdf_sha256": model.checksum, "nq": model.nq, "nv": model.nv,
-            "joint_names": list(model.joint_names), "joint_types": list(model.joint_types),
-            "locked_joints": list(model.locked_joints), "gravity": model.gravity}
+    """Where the robot came from, a checksum of its URDF, its defects and repairs, and the
+    options it was loaded with (``load``), so that a replay rebuilds the simulated model.
+    """
+    meta: dict[str, Any] = {
+        "name": model.name, "source": model.source,
+        "urdf": str(model.urdf_path) if model.urdf_path is not None else None,
+        "urdf_sha256": model.checksum, "nq": model.nq, "nv": model.nv,
+        "joint_names": list(model.joint_names), "joint_types": list(model.joint_types),
+        "locked_joints": list(model.locked_joints), "gravity": model.gravity,
+        "mimic_joints": [{"joint": m.joint, "leader": m.leader, "multiplier": m.multiplier,
+                          "offset": m.offset} for m in model.mimic_joints],
+        "defects": [d.to_dict() for d in model.defects],
+        "repairs": [r.to_dict() for r in model.repairs],
+        "load": {**model.load_options, "lock": list(model.locked_joints),
+                 "gravity": model.gravity},
+    }
+    if model.urdf_path is None and model.urdf_text is not None:
+        meta["urdf_text"] = model.urdf_text  # a URDF given as text: kept for the replay
+    return meta
 
 
 def versions() -> dict[str, str]:

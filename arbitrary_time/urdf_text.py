@@ -33,14 +33,23 @@ def serialize(root: ET.Element) -> str:
 def set_inertias(root: ET.Element, inertias: Mapping[str, tuple[float, np.ndarray]]) -> None:
     """Replace the mass [kg] and tensor [kg m^2] of the named links' ``<inertial>``."""
     for link in root.findall("link"):
-        if link.get("name") not in inertias:
+        name = link.get("name", "")
+        if name not in inertias:
             continue
-        mass, tensor = inertias[link.get("name")]
-        inertial = link.find("inertial")
-        inertial.find("mass").set("value", repr(float(mass)))
-        element = inertial.find("inertia")
+        mass, tensor = inertias[name]
+        mass_element = _child(_child(link, "inertial"), "mass")
+        mass_element.set("value", repr(float(mass)))
+        element = _child(_child(link, "inertial"), "inertia")
         for key, i, j in _INERTIA_KEYS:
             element.set(key, repr(float(tensor[i, j])))
+
+
+def _child(element: ET.Element, tag: str) -> ET.Element:
+    """The ``<tag>`` child that validation guarantees."""
+    found = element.find(tag)
+    if found is None:
+        raise KeyError(f"<{element.tag}> has no <{tag}>")
+    return found
 
 
 def freeze_joints(root: ET.Element, values: Mapping[str, float]) -> None:
@@ -50,7 +59,7 @@ def freeze_joints(root: ET.Element, values: Mapping[str, float]) -> None:
     link sits where the moving joint at that value would put it.
     """
     for joint in root.findall("joint"):
-        name = joint.get("name")
+        name = joint.get("name", "")
         if name not in values:
             continue
         value = float(values[name])
@@ -61,7 +70,7 @@ def freeze_joints(root: ET.Element, values: Mapping[str, float]) -> None:
         if value == 0.0:
             continue
         axis = joint.find("axis")
-        direction = np.array([float(x) for x in axis.get("xyz").split()]) \
+        direction = np.array([float(x) for x in axis.get("xyz", "1 0 0").split()]) \
             if axis is not None else np.array([1.0, 0.0, 0.0])
         direction = direction / np.linalg.norm(direction)
         motion = pin.SE3.Identity()
@@ -85,7 +94,7 @@ def resolve_mimic_chains(root: ET.Element, mimics: Sequence[Mimic]) -> None:
     by_joint = {m.joint: m for m in mimics}
     for joint in root.findall("joint"):
         mimic = joint.find("mimic")
-        resolved = by_joint.get(joint.get("name"))
+        resolved = by_joint.get(joint.get("name", ""))
         if mimic is None or resolved is None:
             continue
         mimic.set("joint", resolved.leader)

@@ -704,8 +704,8 @@ _MIMIC_TYPES = frozenset({"revolute", "prismatic"})  # one coordinate, q = a q_l
 def _check_mimics(joints: list[_Joint], checker: _Checker) -> tuple[Mimic, ...]:
     """Each ``<mimic>`` names another existing moving joint of its size, with no cycle.
 
-    Returns the mimics with chains resolved: if A follows B (a, b) and B follows C (c, d),
-    A follows C with multiplier a c and offset a d + b.
+    Returns the mimics with chains resolved: if A follows B (A = a B + b) and B follows C
+    (B = c C + d), A follows C with multiplier a c and offset a d + b.
     """
     by_name = {j.name: j for j in joints}
     for joint in joints:
@@ -731,7 +731,8 @@ def _check_mimics(joints: list[_Joint], checker: _Checker) -> tuple[Mimic, ...]:
         current = joint
         while current.mimic is not None:
             leader, a, b, _ = current.mimic
-            multiplier, offset = multiplier * a, offset * a + b  # compose the affine maps
+            # q = m q_current + o and q_current = a q_leader + b: q = m a q_leader + (m b + o)
+            multiplier, offset = multiplier * a, multiplier * b + offset
             if leader in seen:
                 names = " -> ".join(repr(n) for n in [*seen, leader])
                 _Owner(checker, "joint", joint.name).fail(
@@ -794,6 +795,11 @@ def _check_link_inertia(link: _Link, mover: str, checker: _Checker) -> None:
     if link.mass == 0:
         if np.any(link.inertia):
             trace = float(np.trace(link.inertia))
+            lowest = float(np.linalg.eigvalsh(link.inertia)[0])
+            if mover and lowest < -_PD_RTOL * float(np.abs(link.inertia).max()):
+                _Owner(checker, "link", link.name).fail(
+                    f"mass is 0 and the inertia tensor has a negative principal moment "
+                    f"({lowest:.6g} kg m^2): it would subtract inertia from {body}", line)
             defect("massless_inertia", "mass is 0 but the inertia tensor is not zero",
                    f"{body} carries this rotational inertia (trace {trace:.4g} kg m^2) "
                    "without any mass")

@@ -144,7 +144,7 @@ def test_missing_mesh_is_listed_but_does_not_fail(tmp_path: Path) -> None:
                                                   "package://pkg/meshes/link2.stl"]
     assert report.meshes[1].path == present
     (missing,) = report.missing_meshes
-    assert missing.candidates == (tmp_path / "meshes" / "absent.stl",)
+    assert missing.candidates[0] == tmp_path / "meshes" / "absent.stl"  # the URDF's folder first
     lines = format_report(report).splitlines()
     assert "meshes   2 visual mesh files: 1 resolved, 1 missing" in lines
     assert any("missing meshes/absent.stl" in line and str(tmp_path) in line for line in lines)
@@ -174,9 +174,7 @@ def test_kinematics_cross_check_catches_a_wrong_model(tmp_path):
     model = load_robot("twolink")
     text = model.urdf_path.read_text().replace('<origin xyz="1.0 0 0" rpy="0 0 0"/>',
                                                '<origin xyz="1.1 0 0" rpy="0 0 0"/>', 1)
-    moved = tmp_path / "moved.urdf"
-    moved.write_text(text)
-    model.urdf_path = moved
+    model.urdf_text = text  # what yourdfpy reads; Pinocchio's model is unchanged
     report = check_robot(model)
     assert report.identity("kinematics").value > 0.09
     assert not report.passed

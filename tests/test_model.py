@@ -210,8 +210,12 @@ def test_panda_locks_its_fingers_by_default(panda: RobotModel) -> None:
     assert panda.nv == 7
     assert set(panda.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
     unlocked = load_robot("panda", lock=())
-    assert unlocked.nv == 9
+    assert unlocked.nv == 8  # the second finger mimics the first: no coordinate of its own
     assert unlocked.locked_joints == ()
+    assert [(m.joint, m.leader) for m in unlocked.mimic_joints] == [
+        ("panda_finger_joint2", "panda_finger_joint1")]
+    leader_only = load_robot("panda", lock=("panda_finger_joint1",))
+    assert leader_only.nv == 7 and "panda_finger_joint2" in leader_only.locked_joints
 
 
 FLOATING_URDF = """<?xml version="1.0"?>

@@ -6,9 +6,11 @@ drop an attribute, break or negate a number, duplicate a name, re-point or swap 
 links, change a joint type, duplicate or move an element) and on the serialized bytes (truncate,
 insert garbage, delete a span, flip a bit, prepend an entity DTD). For every mutant
 ``load_robot`` must either raise an :class:`ArbitraryTimeError` subclass or return a model whose
-moving bodies have positive mass and a positive-definite inertia about their centre of mass,
-and whose M(q) at the neutral configuration is finite, symmetric and positive definite. Run
-with ``-s`` to see the loaded/refused counts.
+M(q) at the neutral configuration is finite, symmetric and positive definite. A mutant it loads
+without defects must also be physical: moving bodies with positive mass and a positive-definite
+inertia about their centre of mass. A mutant it loads with defects must be refused by
+``strict=True``, so that strict mode refuses every mutant that is not physical. Run with ``-s``
+to see the loaded/refused counts.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import copy
 import random
 import time
+import warnings
 import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
@@ -24,7 +27,7 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from arbitrary_time.exceptions import ArbitraryTimeError
+from arbitrary_time.exceptions import ArbitraryTimeError, URDFDefectWarning, URDFValidationError
 from arbitrary_time.model import RobotModel, load_robot
 from arbitrary_time.robots import resolve_robot
 
@@ -202,6 +205,11 @@ def assert_physical(robot: RobotModel) -> None:
         assert np.isfinite(body.mass) and body.mass > 0, f"body of {name}: mass {body.mass}"
         assert np.all(np.isfinite(body.lever)), f"body of {name}: centre of mass"
         assert np.linalg.eigvalsh(body.inertia)[0] > 0, f"body of {name}: inertia not PD"
+    assert_simulable(robot)
+
+
+def assert_simulable(robot: RobotModel) -> None:
+    """Total mass > 0; M at neutral finite, symmetric and SPD."""
     assert np.isfinite(robot.total_mass) and robot.total_mass > 0
     M = robot.terms(robot.neutral(), np.zeros(robot.nv)).M
     assert np.all(np.isfinite(M)), "M(q0) not finite"
@@ -214,12 +222,20 @@ def outcome(path: Path) -> str:
     """'loaded' or 'refused: <error class>'; anything else raises."""
     start = time.perf_counter()
     try:
-        robot = load_robot(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", URDFDefectWarning)
+            robot = load_robot(path)
     except ArbitraryTimeError as exc:
         result = f"refused: {type(exc).__name__}"
     else:
-        assert_physical(robot)
-        result = "loaded"
+        if robot.defects:
+            assert_simulable(robot)
+            with pytest.raises(URDFValidationError, match="strict mode refuses"):
+                load_robot(path, strict=True)
+            result = "loaded with defects"
+        else:
+            assert_physical(robot)
+            result = "loaded"
     assert time.perf_counter() - start < HANG_GUARD_S, "load took too long"
     return result
 

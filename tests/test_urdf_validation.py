@@ -3,9 +3,11 @@
 Each corpus file is a small arm with one fault, named after it. ``EXPECTED`` holds, per file,
 the link or joint the error must name ("" for file- and XML-level faults), a fragment of the
 reason, and a fragment of the source line the error must point at (None: no line applies).
-The file-size, element-count and attribute-count limits are tested on files generated at run
-time into tmp_path; registered robots must pass, and ``allow_bad_inertia=True`` must turn the
-inertia faults (only) into warnings.
+The files in ``DEFECTS`` hold a *defect* (physically inconsistent but simulable): they load by
+default with that defect listed once, and ``strict=True`` refuses them with the same link, reason
+and line; every other file is an *error*, refused in both modes. The file-size, element-count
+and attribute-count limits are tested on files generated at run time into tmp_path; registered
+robots must pass without defects.
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from arbitrary_time.exceptions import ModelLoadError, URDFValidationError
+from arbitrary_time.exceptions import ModelLoadError, URDFDefectWarning, URDFValidationError
 from arbitrary_time.model import load_robot
 from arbitrary_time.robots import ROBOTS, resolve_robot
 from arbitrary_time.urdf_validation import (
@@ -99,27 +102,26 @@ EXPECTED: dict[str, tuple[str, str, str | None]] = {
     "negative_friction.urdf": ("joint2", "friction is negative", 'friction="-0.1"'),
     "safety_controller_without_k_velocity.urdf": ("joint1", "no k_velocity",
                                                   "<safety_controller"),
-    # inertia (warnings with allow_bad_inertia=True)
+    # inertia (DEFECTS load by default; strict=True refuses them)
     "negative_mass.urdf": ("link1", "mass -1 kg is negative", "<inertial>"),
     "negative_mass_fixed_link.urdf": ("tool", "mass -0.5 kg is negative", '<link name="tool">'),
     "zero_mass_moving_link.urdf": ("link2", "total mass 0 kg", '<link name="link2">'),
     "moving_link_without_inertial.urdf": ("link2", "total mass 0 kg", '<link name="link2"/>'),
     "zero_mass_with_inertia.urdf": ("tool", "mass is 0 but the inertia tensor is not zero",
                                     '<link name="tool">'),
-    "non_pd_inertia.urdf": ("link2", "not positive definite", "<inertial>"),
+    "non_pd_inertia.urdf": ("link2", "negative principal moment", "<inertial>"),
     "zero_inertia_with_mass.urdf": ("link1", "not positive definite", "<inertial>"),
     "triangle_inequality.urdf": ("link2", "triangle inequality", "<inertial>"),
 }
 
-INERTIA_FAULTS = [
-    "negative_mass.urdf", "negative_mass_fixed_link.urdf", "zero_mass_moving_link.urdf",
-    "moving_link_without_inertial.urdf", "zero_mass_with_inertia.urdf", "non_pd_inertia.urdf",
-    "zero_inertia_with_mass.urdf", "triangle_inequality.urdf",
-]
+DEFECTS = {"zero_mass_with_inertia.urdf": "massless_inertia",
+           "zero_inertia_with_mass.urdf": "semidefinite",
+           "triangle_inequality.urdf": "triangle"}
 
 
-def _refusal(path: Path, **kwargs: bool) -> URDFValidationError:
+def _refusal(path: Path | str, **kwargs: bool) -> URDFValidationError:
     """The error load_robot raises for ``path``, within the hang guard."""
+    kwargs.setdefault("strict", True)
     start = time.perf_counter()
     with pytest.raises(URDFValidationError) as info:
         load_robot(path, **kwargs)
@@ -152,19 +154,91 @@ def test_corpus_file_is_refused(name: str) -> None:
         assert f"line {error.line}" in str(error)
 
 
-@pytest.mark.parametrize("name", INERTIA_FAULTS)
-def test_allow_bad_inertia_warns_and_loads(name: str) -> None:
-    _, reason, _ = EXPECTED[name]
-    with pytest.warns(UserWarning) as record:
-        robot = load_robot(CORPUS / name, allow_bad_inertia=True)
+@pytest.mark.parametrize("name", sorted(set(EXPECTED) - set(DEFECTS)))
+def test_errors_are_refused_without_strict_too(name: str) -> None:
+    assert EXPECTED[name][1] in _refusal(CORPUS / name, strict=False).what
+
+
+@pytest.mark.parametrize("name", sorted(DEFECTS))
+def test_defect_loads_listed_once_and_warns(name: str) -> None:
+    element, reason, at_line = EXPECTED[name]
+    with pytest.warns(URDFDefectWarning) as record:
+        robot = load_robot(CORPUS / name)
     assert robot.nv == 2
-    assert any(reason in str(w.message) and name in str(w.message) for w in record)
+    (defect,) = robot.defects
+    assert defect.kind == DEFECTS[name] and defect.link == element and reason in defect.what
+    lines = (CORPUS / name).read_text().split("\n")
+    assert defect.line is not None and at_line in lines[defect.line - 1]
+    text = str(defect)
+    assert "\n" not in text and str((CORPUS / name).resolve()) in text
+    assert f"line {defect.line}" in text and defect.effect in text
+    assert [str(w.message) for w in record if w.category is URDFDefectWarning] == [text]
 
 
-@pytest.mark.parametrize("name", ["nan_mass.urdf", "cycle.urdf", "billion_laughs.urdf",
-                                  "missing_inertia_values.urdf"])
-def test_allow_bad_inertia_keeps_other_errors(name: str) -> None:
-    assert EXPECTED[name][1] in _refusal(CORPUS / name, allow_bad_inertia=True).what
+def test_allow_bad_inertia_is_a_deprecated_no_op() -> None:
+    with pytest.warns(DeprecationWarning, match="retired"):
+        with pytest.warns(URDFDefectWarning):
+            robot = load_robot(CORPUS / "triangle_inequality.urdf", allow_bad_inertia=True)
+    assert len(robot.defects) == 1
+    with pytest.warns(DeprecationWarning):
+        assert "total mass 0 kg" in _refusal(CORPUS / "zero_mass_moving_link.urdf",
+                                             strict=False, allow_bad_inertia=True).what
+
+
+ARM = """<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base">{base}</link>
+  <link name="link1">
+    <inertial><origin xyz="{com} 0 0"/><mass value="1"/>
+      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="0.08" iyz="0" izz="0.08"/></inertial>
+  </link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="link1"/>
+    <axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+</robot>
+"""
+
+
+def arm(base: str = "", com: float = 0.5, ixx: float = 0.01) -> str:
+    return ARM.format(base=base, com=com, ixx=ixx)
+
+
+@pytest.mark.parametrize("base", [
+    '<inertial><mass value="-2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
+    '</inertial>',
+    '<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
+    '</inertial>',
+    '<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="5"/>'
+    '</inertial>',
+    '<inertial><mass value="1"/><inertia ixx="-1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
+    '</inertial>',
+])
+def test_anything_on_a_link_that_never_moves_is_a_harmless_defect(base: str) -> None:
+    with pytest.warns(URDFDefectWarning):
+        robot = load_robot(arm(base))
+    (defect,) = robot.defects
+    assert defect.link == "base" and defect.joint == "" and "never moves" in defect.effect
+    error = _refusal(arm(base))
+    assert error.element == "base" and "strict mode refuses defects" in error.what
+
+
+def test_singular_mass_matrix_at_home_is_an_error() -> None:
+    # the link's mass sits on the joint axis and its inertia about that axis is ~0: M = 0
+    error = _refusal(arm(com=0.0, ixx=1e-20), strict=False)
+    assert "singular at the home posture" in error.what and error.element == "j1"
+
+
+def test_urdf_text_and_pinocchio_model_are_accepted() -> None:
+    import pinocchio as pin
+
+    robot = load_robot(arm())
+    assert robot.source == "<urdf string>" and robot.urdf_path is None and robot.nv == 1
+    again = load_robot(robot.model)
+    assert again.source == "<pinocchio.Model>" and again.nv == 1
+    q, v = robot.home(), np.ones(1)
+    assert np.allclose(again.terms(q, v).M, robot.terms(q, v).M, rtol=1e-14)
+    empty = pin.Model()
+    with pytest.raises(ModelLoadError, match="no moving joint"):
+        load_robot(empty)
 
 
 def test_huge_file_is_refused_before_parsing(tmp_path: Path) -> None:
@@ -219,7 +293,7 @@ def test_unreadable_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_registered_robot_passes_and_loads(name: str, recwarn: pytest.WarningsRecorder) -> None:
-    validate_urdf(resolve_robot(name)[1])
-    robot = load_robot(name)
+    assert validate_urdf(resolve_robot(name)[1], strict=True).defects == ()
+    robot = load_robot(name, strict=True)
     assert robot.nv > 0 and robot.total_mass > 0
     assert not [w for w in recwarn if "urdf" in str(w.message).lower()]

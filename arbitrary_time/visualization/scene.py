@@ -2,7 +2,8 @@
 
 Meshes come from the URDF's files (``.dae``, ``.stl``, ``.obj``), primitives (box, cylinder,
 sphere) from their dimensions, colours from the URDF. A mesh file that is missing or unreadable
-is drawn as a small box instead, with one warning naming the file.
+is drawn as the link's collision shape or a small box instead, with one
+:class:`~arbitrary_time.exceptions.MeshFallbackWarning` naming the file.
 
 Scene commands are meshcat's "lowered" command dicts (``{"type": "set_object", "path": ...}``),
 ready for ``umsgpack.packb``: the live server streams them over a websocket and the HTML export
@@ -22,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import ModelLoadError
+from ..exceptions import MeshFallbackWarning
+from ..meshes import resolve_mesh
 from ..model import RobotModel
 
 Array = NDArray[np.float64]
@@ -68,56 +70,78 @@ def rgba_to_int(rgba: Sequence[float]) -> int:
 
 # --- loading the visual geometry, with fallbacks for missing meshes ----------------------------
 def load_visual_geometry(model: RobotModel) -> pin.GeometryModel:
-    """The visual GeometryModel of ``model``; meshes that cannot be loaded become small boxes.
+    """The visual GeometryModel of ``model``; meshes that cannot be loaded are substituted.
 
-    Pinocchio refuses a whole URDF when one mesh file is missing; in that case the URDF is
-    rebuilt with every unloadable ``<mesh>`` replaced by a box of edge ``FALLBACK_EDGE``
-    stretched by the mesh's scale, and one ``UserWarning`` names each file.
+    Every ``<mesh>`` of the URDF is looked up with the one resolver
+    (:func:`arbitrary_time.meshes.resolve_mesh`, the same rules as ``atc-sim check``). A mesh
+    that is missing or that coal (Pinocchio's loader) cannot read is replaced by the link's
+    collision shape when that can be drawn, else by a box of edge ``FALLBACK_EDGE`` stretched
+    by the mesh's scale; one :class:`~arbitrary_time.exceptions.MeshFallbackWarning` names each
+    file (once, however many links use it).
 
     Raises:
         ModelLoadError: the geometry cannot be built even without the meshes.
     """
-    try:
-        return model.visual_model()
-    except (ValueError, RuntimeError):
-        pass
-    root = ET.parse(model.urdf_path).getroot()
+    if model.geometry_text is None:
+        return model.geometry("visual")
+    root = ET.fromstring(model.geometry_text)
+    folder = model.urdf_path.parent if model.urdf_path is not None else None
     usable: dict[str, Path | None] = {}
-    for geometry in root.findall("./link/visual/geometry"):
-        for mesh in geometry.findall("mesh"):
+    warned: set[str] = set()
+
+    def loadable(filename: str) -> Path | None:
+        if filename not in usable:
+            path = resolve_mesh(filename, folder, model.package_dirs).path
+            usable[filename] = path if path is not None and _coal_loads(path) else None
+        return usable[filename]
+
+    for link in root.findall("link"):
+        for visual in link.findall("visual"):
+            geometry = visual.find("geometry")
+            mesh = geometry.find("mesh") if geometry is not None else None
+            if geometry is None or mesh is None:
+                continue
             filename = mesh.get("filename", "")
-            if filename not in usable:
-                path = resolve_mesh(filename, model.urdf_path, model.package_dirs)
-                usable[filename] = path if path is not None and _coal_loads(path) else None
-                if usable[filename] is None:
-                    warnings.warn(f"mesh file {filename!r} is missing or unreadable; "
-                                  "drawing a box instead", UserWarning, stacklevel=3)
-            if usable[filename] is not None:
-                mesh.set("filename", str(usable[filename]))
-            else:
-                geometry.remove(mesh)
-                ET.SubElement(geometry, "box", size=" ".join(map(str, _fallback_size(mesh))))
-    return _build_geometry(model, ET.tostring(root, encoding="unicode"))
+            path = loadable(filename)
+            if path is not None:
+                mesh.set("filename", str(path))
+                continue
+            what = _substitute(visual, geometry, mesh, link, loadable)
+            if filename in warned:
+                continue
+            warned.add(filename)
+            warnings.warn(f"mesh {filename!r} of link {link.get('name')!r} is missing or "
+                          f"unreadable; drawing {what} instead", MeshFallbackWarning,
+                          stacklevel=2)
+    return model.geometry("visual", ET.tostring(root, encoding="unicode"))
 
 
-def resolve_mesh(filename: str, urdf_path: Path, package_dirs: Sequence[Path]) -> Path | None:
-    """The file a URDF mesh reference points to, or None when no candidate exists.
-
-    Args:
-        filename: ``package://pkg/rel``, ``file:///abs``, an absolute or a relative path.
-        urdf_path: the URDF file (relative paths are tried from its folder first).
-        package_dirs: folders that contain the packages, or the relative paths.
-    """
-    if filename.startswith("package://"):
-        rel = filename[len("package://"):]
-        candidates = [Path(d) / rel for d in package_dirs]
-    elif filename.startswith("file://"):
-        candidates = [Path(filename[len("file://"):])]
-    elif Path(filename).is_absolute():
-        candidates = [Path(filename)]
-    else:
-        candidates = [urdf_path.parent / filename, *(Path(d) / filename for d in package_dirs)]
-    return next((c.resolve() for c in candidates if c.is_file()), None)
+def _substitute(visual: ET.Element, geometry: ET.Element, mesh: ET.Element, link: ET.Element,
+                loadable) -> str:
+    """Replace a visual mesh by the link's drawable collision shape, or a box; says which."""
+    for collision in link.findall("collision"):
+        shape = collision.find("geometry")
+        if shape is None or len(shape) != 1:
+            continue
+        element = shape[0]
+        if element.tag == "mesh":
+            path = loadable(element.get("filename", ""))
+            if path is None:
+                continue
+            element = ET.Element("mesh", {**element.attrib, "filename": str(path)})
+        elif element.tag not in ("box", "cylinder", "sphere"):
+            continue
+        geometry.remove(mesh)
+        geometry.append(element)
+        origin = collision.find("origin")
+        for old in visual.findall("origin"):
+            visual.remove(old)
+        if origin is not None:
+            visual.insert(0, origin)
+        return f"its collision {element.tag}"
+    geometry.remove(mesh)
+    ET.SubElement(geometry, "box", size=" ".join(map(str, _fallback_size(mesh))))
+    return "a box"
 
 
 def _coal_loads(path: Path) -> bool:
@@ -148,21 +172,6 @@ def fallback_edges(scale: Sequence[float]) -> Array:
     if scale.shape != (3,) or not np.all(np.isfinite(scale)) or scale.max() <= 0:
         scale = np.ones(3)
     return FALLBACK_EDGE * np.maximum(scale / scale.max(), 0.1)
-
-
-def _build_geometry(model: RobotModel, urdf_xml: str) -> pin.GeometryModel:
-    """Visual geometry of ``urdf_xml`` for ``model``, reduced like the model (locked joints)."""
-    full = pin.buildModelFromUrdf(str(model.urdf_path))
-    try:
-        geom = pin.buildGeomFromUrdfString(full, urdf_xml, pin.VISUAL,
-                                           package_dirs=[str(p) for p in model.package_dirs])
-    except (ValueError, RuntimeError) as exc:
-        raise ModelLoadError(f"cannot build the visual geometry: {exc}",
-                             str(model.urdf_path)) from exc
-    if model.locked_joints:
-        ids = [full.getJointId(n) for n in model.locked_joints]
-        _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
-    return geom
 
 
 # --- geometry objects as meshcat objects -------------------------------------------------------
@@ -249,7 +258,7 @@ def geometry_object(obj: pin.GeometryObject, *, ghost: bool = False) -> Command:
         if lowered is not None:
             return lowered
         warnings.warn(f"mesh file {obj.meshPath!r} of {obj.name!r} cannot be displayed; "
-                      "drawing a box instead", UserWarning, stacklevel=3)
+                      "drawing a box instead", MeshFallbackWarning, stacklevel=3)
     if shape is None:
         shape = mg.Box([float(x) for x in fallback_edges(obj.meshScale)])
     return lowered_mesh(shape, material)
