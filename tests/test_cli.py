@@ -160,16 +160,21 @@ def test_kernels_are_cached_after_a_run():
     assert kernels_cached()
 
 
-def test_warnings_print_as_one_line(capsys):
-    urdf = Path(__file__).parent / "urdf_corpus" / "non_pd_inertia.urdf"
-    run_cli(["check", "--urdf", str(urdf), "--allow-bad-inertia"], capsys)
-    _, err = capsys.readouterr()
-    code = main(["check", "--urdf", str(urdf), "--allow-bad-inertia"])
-    _, err = capsys.readouterr()
-    warning_lines = [ln for ln in err.splitlines() if "positive definite" in ln]
+def test_warnings_print_as_one_line(tmp_path, capsys):
+    urdf = Path(__file__).parent / "urdf_corpus" / "triangle_inequality.urdf"
+    code, _, err = run_cli(["--urdf", str(urdf), *SHORT, "--out", str(tmp_path)], capsys)
+    warning_lines = [ln for ln in err.splitlines() if "triangle inequality" in ln]
+    assert code == EXIT_OK
+    assert len(warning_lines) == 1 and warning_lines[0].startswith("warning: URDF defect: ")
+    assert "warnings.warn" not in err and "Warning" not in err
+    code, out, err = run_cli(["check", "--urdf", str(urdf)], capsys)
     assert code in (EXIT_OK, EXIT_CHECK_FAILED)
-    assert len(warning_lines) == 1 and warning_lines[0].startswith("warning: ")
-    assert "warnings.warn" not in err and "UserWarning" not in err
+    assert len([ln for ln in out.splitlines() if "triangle inequality" in ln]) == 1
+    assert "triangle inequality" not in err
+    code, _, err = run_cli(["check", "--urdf", str(urdf), "--allow-bad-inertia"], capsys)
+    assert code in (EXIT_OK, EXIT_CHECK_FAILED) and "--allow-bad-inertia is retired" in err
+    code, _, err = run_cli(["check", "--urdf", str(urdf), "--strict"], capsys)
+    assert code == EXIT_BAD_INPUT and "strict mode refuses defects" in err
 
 
 def test_quiet_prints_nothing(tmp_path, capsys):
