@@ -41,7 +41,7 @@ from .exceptions import (
 )
 from .model import DynamicsTerms, RobotModel, load_robot
 from .results import SimulationResult
-from .simulation import Fault, simulate
+from .simulation import simulate
 
 __all__ = [
     "__version__",
@@ -49,5 +49,5 @@ __all__ = [
     "ParameterError", "ResultIOError", "SimulationDiverged", "SimulationError",
     "SimulationInterrupted", "URDFValidationError",
     "DynamicsTerms", "RobotModel", "load_robot",
-    "SimulationConfig", "load_config_file", "SimulationResult", "Fault", "simulate",
+    "SimulationConfig", "load_config_file", "SimulationResult", "simulate",
 ]

@@ -184,3 +184,40 @@ def exact_phi_flow(x: np.ndarray, h: float, T: float, rho: float) -> np.ndarray:
     z = min(1.0, math.exp(-(v ** rho)) + h / T)
     v_next = (-math.log(z)) ** (1.0 / rho) if z < 1.0 else 0.0
     return x * (v_next / v)
+
+
+# --- plain numpy forms, as the paper writes them (used by the blocks' reference twins) -------
+def phi_reference(x: np.ndarray, T: float, rho: float) -> np.ndarray:
+    r""":math:`\Phi(x; T, \rho) = e^{\|x\|^\rho} x / (T\rho\|x\|^\rho)`, :math:`\Phi(0) = 0`."""
+    n = float(np.sqrt(np.sum(x * x)))
+    if n < TINY:
+        return np.zeros_like(x)
+    return math.exp(min(n ** rho, EXP_CLIP)) / (T * rho * n ** rho) * x
+
+
+def phi_e1_reference(e: np.ndarray, T: float, rho: float, band: np.ndarray, k1: np.ndarray,
+                     k2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r""":math:`\Phi_{e1}(e)` and its slope per joint (paper-notes §9), plain numpy.
+
+    .. math:: \Phi_{e1,i} = f(e_i) \text{ if } |e_i| > \varphi_i, \text{ else }
+              k_{1i} e_i + k_{2i} \mathrm{sign}(e_i) e_i^2
+    """
+    a = np.abs(e)
+    outside = a > band
+    safe = np.where(outside, a, 1.0)  # f and f' only evaluated outside the band
+    ar = safe ** rho
+    grow = np.exp(np.minimum(ar, EXP_CLIP)) / (T * rho)
+    f = grow * safe ** (1.0 - rho) * np.sign(e)
+    f_prime = grow * (rho + (1.0 - rho) / ar)
+    value = np.where(outside, f, k1 * e + k2 * a * e)
+    slope = np.where(outside, f_prime, k1 + 2.0 * k2 * a)
+    return value, slope
+
+
+def predefined_phi_reference(x: np.ndarray, T: float, eta: float) -> np.ndarray:
+    r""":math:`\frac{\pi}{\eta T}(\mathrm{sig}(x)^{1-\eta/2} + \mathrm{sig}(x)^{1+\eta/2})`,
+    plain numpy (paper-notes §10).
+    """
+    a = np.abs(x)
+    return math.pi / (eta * T) * (a ** (1.0 - 0.5 * eta) + np.minimum(a, 1e200)
+                                  ** (1.0 + 0.5 * eta)) * np.sign(x)

@@ -44,10 +44,10 @@ def substeps(control_period: float, plant_step: float | None) -> int:
 
 
 @njit(cache=True)
-def _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, dq_out, dv_out) -> None:
-    for i in range(v.shape[0]):
-        dq_out[i] = dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-        dv_out[i] = dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+def rk4_combine(k1, k2, k3, k4, dt, out) -> None:
+    r"""RK4's weighted sum :math:`\frac{dt}{6}(k_1 + 2k_2 + 2k_3 + k_4)` into ``out``."""
+    for i in range(out.shape[0]):
+        out[i] = dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit(cache=True)
@@ -56,44 +56,54 @@ def _add(a, b, out) -> None:
         out[i] = a[i] + b[i]
 
 
-# Workspace rows of the compiled RK4 (vector-space arms, compiled environments).
-_QS, _V1, _TEXT, _TOT, _TAU, _ENV, _ACC = 0, 1, 5, 6, 7, 8, 11
+#: rows of the compiled RK4's workspace (vector-space arms, compiled environments): the stage
+#: configuration, the four stage velocities and three accelerations, the held and total torque,
+#: the environment's torque and its three parameter rows, and the two increments
+RK4_ROWS = ("q_stage", "dq1", "dq2", "dq3", "dq4", "ddq1", "ddq2", "ddq3", "tau", "tau_ext",
+            "tau_total", "env_a", "env_b", "env_c", "q_step", "dq_step")
+(Q_STAGE, DQ1, DQ2, DQ3, DQ4, DDQ1, DDQ2, DDQ3, TAU, TAU_EXT, TAU_TOTAL, ENV_A, ENV_B, ENV_C,
+ Q_STEP, DQ_STEP) = range(16)
 
 
 @njit(cache=True)
-def _rk4_begin(q, v, tau, W, t, kind) -> None:
-    """Hold τ, set v1 = v and the total torque at (t, q) for the first stage."""
-    n = v.shape[0]
-    for i in range(n):
-        W[_TAU, i] = tau[i]
-        W[_V1, i] = v[i]
-    env_kernel_torque(kind, t, q, W[_ENV], W[_ENV + 1], W[_ENV + 2], W[_TEXT])
-    for i in range(n):
-        W[_TOT, i] = tau[i] + W[_TEXT, i]
+def _environment_into_total(t, q, W, kind) -> None:
+    """τ_ext at (t, q) and the total torque τ + τ_ext held over the stage."""
+    env_kernel_torque(kind, t, q, W[ENV_A], W[ENV_B], W[ENV_C], W[TAU_EXT])
+    for i in range(W.shape[1]):
+        W[TAU_TOTAL, i] = W[TAU, i] + W[TAU_EXT, i]
 
 
 @njit(cache=True)
-def _rk4_stage(q, v, W, a, c, stage, t, kind) -> None:
-    """Stage ``stage`` (2..4): q_s = q + c v_{s-1}, v_s = v + c a_{s-1}, torque at q_s."""
-    n = v.shape[0]
-    prev = _V1 + stage - 2
-    for i in range(n):
-        W[_ACC + stage - 2, i] = a[i]
-        W[_QS, i] = q[i] + c * W[prev, i]
-        W[prev + 1, i] = v[i] + c * a[i]
-    env_kernel_torque(kind, t, W[_QS], W[_ENV], W[_ENV + 1], W[_ENV + 2], W[_TEXT])
-    for i in range(n):
-        W[_TOT, i] = W[_TAU, i] + W[_TEXT, i]
+def _rk4_begin(q, dq, tau, W, t, kind) -> None:
+    """Hold τ, stage 1 at (q, q̇): dq1 = q̇ and the total torque at (t, q)."""
+    for i in range(dq.shape[0]):
+        W[TAU, i] = tau[i]
+        W[DQ1, i] = dq[i]
+    _environment_into_total(t, q, W, kind)
 
 
 @njit(cache=True)
-def _rk4_end(q, v, W, a4, dt, kind, t_next, tau_ext_next) -> None:
+def _rk4_stage(q, dq, W, ddq_prev, c, t, kind, ddq_row, dq_prev_row, dq_row) -> None:
+    """Next stage: keep the previous stage's acceleration in ``ddq_row``, then
+    q_s = q + c dq_prev, dq_s = q̇ + c ddq_prev, and the total torque at (t, q_s).
+    """
+    for i in range(dq.shape[0]):
+        W[ddq_row, i] = ddq_prev[i]
+        W[Q_STAGE, i] = q[i] + c * W[dq_prev_row, i]
+        W[dq_row, i] = dq[i] + c * ddq_prev[i]
+    _environment_into_total(t, W[Q_STAGE], W, kind)
+
+
+@njit(cache=True)
+def _rk4_end(q, dq, W, ddq4, dt, kind, t_next, tau_ext_next) -> None:
     """Combine the stages, then τ_ext at the new state (the next control step's)."""
-    for i in range(v.shape[0]):
-        q[i] += dt / 6.0 * (W[_V1, i] + 2.0 * W[_V1 + 1, i] + 2.0 * W[_V1 + 2, i]
-                            + W[_V1 + 3, i])
-        v[i] += dt / 6.0 * (W[_ACC, i] + 2.0 * W[_ACC + 1, i] + 2.0 * W[_ACC + 2, i] + a4[i])
-    env_kernel_torque(kind, t_next, q, W[_ENV], W[_ENV + 1], W[_ENV + 2], tau_ext_next)
+    n = dq.shape[0]
+    rk4_combine(W[DQ1, :n], W[DQ2, :n], W[DQ3, :n], W[DQ4, :n], dt, W[Q_STEP, :n])
+    rk4_combine(W[DDQ1, :n], W[DDQ2, :n], W[DDQ3, :n], ddq4, dt, W[DQ_STEP, :n])
+    for i in range(n):
+        q[i] += W[Q_STEP, i]
+        dq[i] += W[DQ_STEP, i]
+    env_kernel_torque(kind, t_next, q, W[ENV_A], W[ENV_B], W[ENV_C], tau_ext_next)
 
 
 class Plant:
@@ -138,11 +148,11 @@ class Plant:
             self.single_step = self._rk4_compiled
             self.provides_tau_ext = True
             self._kind = kernel[0]
-            self._W = np.zeros((_ACC + 3, max(nv, 3)))
-            for row, values in enumerate(kernel[1:]):
-                self._W[_ENV + row, : len(values)] = values
+            self._W = np.zeros((len(RK4_ROWS), max(nv, 3)))
+            for row, values in zip((ENV_A, ENV_B, ENV_C), kernel[1:]):
+                self._W[row, : len(values)] = values
             W = self._W
-            self._rows = tuple(W[r, :nv] for r in (_QS, _V1 + 1, _V1 + 2, _V1 + 3, _TOT))
+            self._rows = tuple(W[r, :nv] for r in (Q_STAGE, DQ2, DQ3, DQ4, TAU_TOTAL))
         else:
             self.single_step = self._rk4
 
@@ -165,20 +175,20 @@ class Plant:
         for i in range(n):
             self.single_step(t + i * dt, q, v, tau, dt, t_end, out)
 
-    def _rk4_compiled(self, t, q, v, tau, dt, t_next, tau_ext_next) -> None:
+    def _rk4_compiled(self, t, q, dq, tau, dt, t_next, tau_ext_next) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
         m, d, W, kind, aba = self._m, self._d, self._W, self._kind, self._aba
-        qs, v2, v3, v4, tot = self._rows
+        q_stage, dq2, dq3, dq4, tau_total = self._rows
         h2 = 0.5 * dt
-        _rk4_begin(q, v, tau, W, t, kind)
-        a = aba(m, d, q, v, tot)
-        _rk4_stage(q, v, W, a, h2, 2, t + h2, kind)
-        a = aba(m, d, qs, v2, tot)
-        _rk4_stage(q, v, W, a, h2, 3, t + h2, kind)
-        a = aba(m, d, qs, v3, tot)
-        _rk4_stage(q, v, W, a, dt, 4, t + dt, kind)
-        a = aba(m, d, qs, v4, tot)
-        _rk4_end(q, v, W, a, dt, kind, t_next, tau_ext_next)
+        _rk4_begin(q, dq, tau, W, t, kind)
+        ddq = aba(m, d, q, dq, tau_total)
+        _rk4_stage(q, dq, W, ddq, h2, t + h2, kind, DDQ1, DQ1, DQ2)
+        ddq = aba(m, d, q_stage, dq2, tau_total)
+        _rk4_stage(q, dq, W, ddq, h2, t + h2, kind, DDQ2, DQ2, DQ3)
+        ddq = aba(m, d, q_stage, dq3, tau_total)
+        _rk4_stage(q, dq, W, ddq, dt, t + dt, kind, DDQ3, DQ3, DQ4)
+        ddq = aba(m, d, q_stage, dq4, tau_total)
+        _rk4_end(q, dq, W, ddq, dt, kind, t_next, tau_ext_next)
 
     def _euler(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
         a = self.acceleration(t, q, v, tau)
@@ -197,6 +207,7 @@ class Plant:
         a3 = acc(t + h2, pin.integrate(m, q, h2 * v2), v3, tau)
         v4[:] = v + dt * a3
         a4 = acc(t + dt, pin.integrate(m, q, dt * v3), v4, tau)
-        _rk4_velocity(v, v2, v3, v4, a1, a2, a3, a4, dt, self._dq, self._dv)
+        rk4_combine(v, v2, v3, v4, dt, self._dq)
+        rk4_combine(a1, a2, a3, a4, dt, self._dv)
         q[:] = pin.integrate(m, q, self._dq)
         _add(v, self._dv, v)

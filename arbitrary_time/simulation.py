@@ -12,15 +12,12 @@ One control step k at :math:`t_k = k h`, as a digital controller runs it:
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import platform
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from . import __version__
@@ -45,19 +42,6 @@ from .signals import Signals
 DIVERGENCE_LIMIT = 1e10
 REFERENCE_CHUNK = 4096  # control steps of reference sampled at once
 ProgressCallback = Callable[[int, int], None]
-
-
-@dataclasses.dataclass(frozen=True)
-class Fault:
-    """Test hook: write ``value`` into ``target[index]`` at the start of control step ``step``.
-
-    ``target`` is one of "q", "dq", "tau", "tau_ext", "observer", "controller", "admittance".
-    """
-
-    step: int
-    target: str
-    index: int = 0
-    value: float = math.nan
 
 
 @njit(cache=True)
@@ -139,8 +123,11 @@ class Simulator:
 
     # ------------------------------------------------------------------------------------
     def run(self, progress: ProgressCallback | None = None,
-            faults: Sequence[Fault] = ()) -> SimulationResult:
-        """Run to the end; raises SimulationDiverged / SimulationInterrupted with ``.result``."""
+            faults: Sequence[Any] = ()) -> SimulationResult:
+        """Run to the end; raises SimulationDiverged / SimulationInterrupted with ``.result``.
+
+        ``faults`` (tests only): :class:`arbitrary_time.testing.Fault` injections.
+        """
         model, obs, ctrl, adm = self.model, self.observer, self.controller, self.admittance
         env, plant, h, n_sub = self.environment, self.plant, self.h, self.n_sub
         sim = self.sim
@@ -162,10 +149,14 @@ class Simulator:
         records = tuple(np.zeros((n_rec, c.size)) for c in columns)
         check = (sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
         check_names = ("plant", "observer", "admittance", "controller")
-        fault_at = {f.step: f for f in faults}
+        injector: Any = None
+        if faults:
+            from .testing import FaultInjector
+
+            injector = FaultInjector(self, faults)
+        faulty = injector is not None
         saturated = 0
-        m, d = model.model, model.data
-        crba, coriolis, gravity = pin.crba, model.coriolis, pin.computeGeneralizedGravity
+        compute_mcg = model.compute_mcg  # the M, C, G that `atc-sim check` validates
         stride = max(1, self.n_steps // 200)
         tau_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
@@ -180,16 +171,15 @@ class Simulator:
             self._reset(q, dq)
             for k in range(self.n_steps):
                 t = k * h  # equals t_all[k] exactly
-                if k in fault_at:
-                    self._inject(fault_at[k], sim, after_environment=False)
+                if faulty:
+                    injector.before_environment(k)
                 if noisy:
                     self._measure(rng, q, dq, q_meas, dq_meas)
-                M, C, G = crba(m, d, q_meas), coriolis(m, d, q_meas, dq_meas), \
-                    gravity(m, d, q_meas)
+                M, C, G = compute_mcg(q_meas, dq_meas)
                 if env_each_step or not k:
                     env_torque(t, q, dq, tau_ext)
-                if k in fault_at:
-                    self._inject(fault_at[k], sim, after_environment=True)
+                if faulty:
+                    injector.after_environment(k)
                 if k:
                     obs_step(q_meas, dq_meas, tau, M, C, G, tau_true)
                 j = k % REFERENCE_CHUNK
@@ -240,18 +230,6 @@ class Simulator:
         else:
             q_meas[:] = self.model.integrate(q, noise_q)
         dq_meas[:] = dq + (rng.normal(0.0, ndq_std, self.model.nv) if ndq_std > 0 else 0.0)
-
-    def _inject(self, fault: Fault, sim: Signals, after_environment: bool) -> None:
-        """Apply a fault: τ_ext ones after the environment's evaluation, the rest before."""
-        targets = {"q": sim["q"], "dq": sim["dq"], "tau": self.controller.tau,
-                   "tau_ext": sim["tau_ext"], "observer": self.observer.signals.data,
-                   "controller": self.controller.signals.data,
-                   "admittance": self.admittance.signals.data}
-        if fault.target not in targets:
-            raise ConfigError(f"unknown fault target {fault.target!r}; choose from "
-                              f"{', '.join(targets)}", "fault")
-        if (fault.target == "tau_ext") == after_environment:
-            targets[fault.target][fault.index] = fault.value
 
     def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
         value = float(check[which][idx])
@@ -320,7 +298,7 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -
 
 
 def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,
-             progress: ProgressCallback | None = None, faults: Sequence[Fault] = (),
+             progress: ProgressCallback | None = None, faults: Sequence[Any] = (),
              **overrides: Any) -> SimulationResult:
     """Run one configuration and return its result.
 
@@ -329,7 +307,7 @@ def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None
             e.g. ``simulate(robot="panda", duration=2.0)``).
         model: an already loaded robot (must match ``config.robot``), to skip reloading.
         progress: called as ``progress(step, n_steps)`` about 200 times per run.
-        faults: fault injections for tests (see :class:`Fault`).
+        faults: fault injections for tests (:class:`arbitrary_time.testing.Fault`).
         **overrides: configuration fields replacing those of ``config``.
 
     Raises:

@@ -195,78 +195,61 @@ def breakdown(sim: Simulator, n: int = 20000) -> list[tuple[str, float]]:
     return rows
 
 
-ABLATION_PARTS = ("environment", "observer", "admittance", "controller", "check", "recording",
-                  "plant")
+def _noop(*args) -> None:
+    return None
 
 
-def replica_us(sim: Simulator, drop: Sequence[str] = ()) -> float:
-    """A copy of ``Simulator.run``'s loop body (no noise, faults, limits or progress, as in
-    the benchmarked configurations) with the parts in ``drop`` left out [µs per step].
+def _no_divergence(*args) -> tuple[int, int]:
+    return -1, -1
 
-    Leaving a part out and taking the difference gives its marginal cost inside the loop,
-    which is larger than the same call timed alone (caches, branch predictors). The copy
-    reflects simulation.py at the time of writing; ``main`` prints the full replica next to
-    ``Simulator.run`` so a drift shows.
+
+#: each part of the loop and how to leave it out of ``Simulator.run``: (object, attribute,
+#: stand-in). Instance attributes are read by the loop when it starts; module functions at
+#: every call.
+def _ablations(sim: Simulator) -> dict[str, list[tuple[object, str, Callable]]]:
+    import arbitrary_time.simulation as simulation
+
+    return {
+        "observer": [(sim.observer, "step", _noop)],
+        "admittance": [(sim.admittance, "step", _noop)],
+        "controller": [(sim.controller, "step", _noop)],
+        "check": [(simulation, "_first_bad", _no_divergence)],
+        "recording": [(simulation, "_record", _noop)],
+        "plant (RK4 with the environment)": [(sim.plant, "single_step", _noop),
+                                             (sim.plant, "step", _noop)],
+    }
+
+
+def ablated_us(sim: Simulator, patches: Sequence[tuple[object, str, Callable]]) -> float:
+    """``Simulator.run`` with some parts replaced by no-op stand-ins [µs per step].
+
+    Leaving a part out and taking the difference gives its marginal cost inside the loop
+    (minus a Python no-op call, ~0.05 µs), larger than the same call timed alone (caches,
+    branch predictors). The loop itself is the simulator's: nothing is copied here.
     """
-    from arbitrary_time.simulation import DIVERGENCE_LIMIT, REFERENCE_CHUNK, _first_bad, _record
-
-    model, obs, ctrl, adm = sim.model, sim.observer, sim.controller, sim.admittance
-    env, plant, n_sub, s = sim.environment, sim.plant, sim.n_sub, sim.sim
-    q, dq, tau_ext, tau = s["q"], s["dq"], s["tau_ext"], ctrl.tau
-    q[:], dq[:] = sim.q0, sim.dq0
-    t_all = sim.t
-    every = sim.record_every
-    sources = [s.data, obs.signals.data, adm.signals.data, ctrl.signals.data, env.signals.data]
-    columns = [sig.recorded_columns() for sig in (s, obs.signals, adm.signals, ctrl.signals,
-                                                  env.signals)]
-    records = [np.zeros(((sim.n_steps + every - 1) // every, c.size)) for c in columns]
-    sources_t, columns_t, records_t = tuple(sources), tuple(columns), tuple(records)
-    check = (s.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
-    compute_mcg = model.compute_mcg
-    d_env, d_obs, d_adm, d_ctrl, d_check, d_rec, d_plant = (p in drop for p in ABLATION_PARTS)
-    fault_at: dict = {}
-    rec = 0
-    sim._reset(q, dq)
-    t0 = clock()
-    for k in range(sim.n_steps):
-        t = t_all[k]
-        if k in fault_at:
-            pass
-        M, C, G = compute_mcg(q, dq)
-        if not d_env and (k == 0 or not plant.provides_tau_ext):
-            env.torque(t, q, dq, tau_ext)
-        tau_hat = obs.tau_ext_hat
-        if k and not d_obs:
-            obs.step(q, dq, tau, M, C, G, None)
-        j = k % REFERENCE_CHUNK
-        if j == 0:
-            q_d, dq_d, ddq_d = sim.reference.sample(t_all[k:k + REFERENCE_CHUNK])
-        q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
-        if not d_adm:
-            adm.step(q_d[j], dq_d[j], ddq_d[j], tau_hat)
-        if not d_ctrl:
-            ctrl.step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G)
-        if not d_check:
-            which, idx = _first_bad(check, DIVERGENCE_LIMIT)
-            if which >= 0:
-                pass  # an ablated loop may run away; timing only
-        if k % every == 0 and not d_rec:
-            _record(sources_t, columns_t, records_t, rec)
-            rec += 1
-        if not d_plant:
-            plant.step(t, q, dq, tau, n_sub, (k + 1) * sim.h, tau_ext)
-    return (clock() - t0) / sim.n_steps * 1e6
+    saved = [(obj, attr, obj.__dict__.get(attr) if attr in vars(obj) else None)
+             for obj, attr, _ in patches]
+    try:
+        for obj, attr, stand_in in patches:
+            setattr(obj, attr, stand_in)
+        t0 = clock()
+        sim.run()
+        return (clock() - t0) / sim.n_steps * 1e6
+    finally:
+        for obj, attr, old in saved:
+            if old is None:
+                delattr(obj, attr)  # back to the class attribute (a bound method)
+            else:
+                setattr(obj, attr, old)
 
 
-def ablation(sim: Simulator, repeats: int) -> list[tuple[str, float, float]]:
-    """(variant, µs per step, marginal µs) for the full replica, each part left out, all out."""
-    variants = {"Simulator.run": None, "replica, full": ()}
-    variants.update({f"without {p}": (p,) for p in ABLATION_PARTS})
-    variants["without all seven (M, C, G + the loop itself)"] = ABLATION_PARTS
-    fns = {k: (lambda: ours_us(sim)) if v is None else (lambda v=v: replica_us(sim, v))
-           for k, v in variants.items()}
+def ablation(sim: Simulator, repeats: int) -> list[tuple[str, float, object]]:
+    """(variant, µs per step, marginal µs) for the full run and each part left out."""
+    parts = _ablations(sim)
+    fns: dict[str, Callable[[], float]] = {"Simulator.run": lambda: ablated_us(sim, ())}
+    fns.update({f"without {p}": (lambda ps=ps: ablated_us(sim, ps)) for p, ps in parts.items()})
     best = interleaved_min(fns, repeats)
-    full = best["replica, full"]
+    full = best["Simulator.run"]
     return [(k, v, "(reference)" if k == "Simulator.run" else full - v)
             for k, v in best.items()]
 
@@ -369,7 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for robot, sim in sims.items():
             rows_a = ablation(sim, args.repeats)
             print(f"\n## {robot}: marginal cost of each part inside the loop [us per step] "
-                  f"(a replica of the loop with the part left out; min of {args.repeats})")
+                  f"(Simulator.run with the part replaced by a no-op; min of {args.repeats})")
             print(table(["variant", "us/step", "marginal = full - variant"], rows_a))
 
     if not args.no_paper:

@@ -99,7 +99,7 @@ def test_observer_closed_loop(request, robot, name, params):
     check_run(sim, r)
     obs = sim.observer
     out = obs.update(model.neutral(), np.zeros(model.nv), np.zeros(model.nv),
-                     tau_ext_true=np.zeros(model.nv))
+                     tau_ext=np.zeros(model.nv))
     assert out.shape == (model.nv,) and np.all(np.isfinite(out))
 
 

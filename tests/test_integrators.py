@@ -165,22 +165,24 @@ def test_plant_step_must_divide_control_period(twolink):
         Plant(twolink, make_environment("none", twolink), "euler", 1e-3)
 
 
+def _count(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given):
+    data[b[4, 0]] += 1.0
+    data[b[0, 0]:b[0, 1]] = 1e-3 * data[b[4, 0]]
+
+
 class CountingController(Controller):
     """Test law: tau_i = (number of calls so far) * 1e-3 N m; the count is its only state."""
 
     name = "counting"
-
-    def __init__(self, model, control_period, params=None):
-        super().__init__(model, control_period, params)
-        self._compile(self._count, ("calls",), [])
+    LAYOUT = (*Controller.LAYOUT, "calls")
+    kernel = staticmethod(_count)
 
     def signal_spec(self):
         return [("calls", 1, True)]
 
-    @staticmethod
-    def _count(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given):
-        data[b[4, 0]] += 1.0
-        data[b[0, 0]:b[0, 1]] = 1e-3 * data[b[4, 0]]
+    def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
+        self.signals["calls"][:] += 1.0
+        self.tau[:] = 1e-3 * self.signals["calls"][0]
 
 
 @pytest.mark.parametrize("plant_step", [1e-4, 5e-5, 2e-5, 1e-5])

@@ -121,7 +121,7 @@ def test_standalone_observer_reproduces_simulator(twolink, observer, params):
     hat[0] = obs.tau_ext_hat
     for k in range(1, len(q)):
         truth = tau_ext[k] if obs.reads_true_torque else None
-        hat[k] = obs.update(q[k], dq[k], tau[k - 1], tau_ext_true=truth)
+        hat[k] = obs.update(q[k], dq[k], tau[k - 1], tau_ext=truth)
     assert np.array_equal(hat, r["tau_ext_hat"])
 
 
@@ -143,9 +143,9 @@ def test_oracle_flag_and_truth_only_to_oracle(twolink):
         seen = []
         original = sim.observer.step
 
-        def spy(q, dq, tau_prev, M, C, G, tau_ext_true, _orig=original, _seen=seen):
-            _seen.append(tau_ext_true is not None)
-            return _orig(q, dq, tau_prev, M, C, G, tau_ext_true)
+        def spy(q, dq, tau_prev, M, C, G, tau_ext, _orig=original, _seen=seen):
+            _seen.append(tau_ext is not None)
+            return _orig(q, dq, tau_prev, M, C, G, tau_ext)
 
         sim.observer.step = spy
         r = sim.run()

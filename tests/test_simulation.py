@@ -10,7 +10,8 @@ import pytest
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.exceptions import ConfigError, SimulationDiverged, SimulationInterrupted
 from arbitrary_time.results import SimulationResult
-from arbitrary_time.simulation import DIVERGENCE_LIMIT, Fault, build_simulator, simulate
+from arbitrary_time.simulation import DIVERGENCE_LIMIT, build_simulator, simulate
+from arbitrary_time.testing import Fault
 
 H = 1e-4
 SHORT = SimulationConfig(robot="twolink", duration=0.05, record_every=1)  # 500 steps

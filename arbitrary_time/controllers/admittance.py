@@ -13,19 +13,22 @@ import pinocchio as pin
 from numba import njit
 
 from ..block import ParamsInput, PeriodicBlock
+from ..layout import view
 from ..model import RobotModel
 from ..parameters import Params, param, per_joint
 from ..signals import Signals
 
+LAYOUT = ("q_r", "dq_r", "ddq_r", "z", "dz", "Md", "Cd", "Kd")
+Q_R, DQ_R, DDQ_R, Z, DZ, MD, CD, KD = range(8)
+
 
 @njit(cache=True)
-def _admittance_step(q_d, dq_d, ddq_d, tau_hat, data, b, h, vector_space) -> None:
-    q_r, dq_r, ddq_r, z, dz, md, cd, kd = (
-        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
-        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
-        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]])
+def _admittance_step(q_d, dq_d, ddq_d, tau_ext_hat, data, b, h, vector_space) -> None:
+    q_r, dq_r, ddq_r = view(data, b, Q_R), view(data, b, DQ_R), view(data, b, DDQ_R)
+    z, dz, md, cd, kd = view(data, b, Z), view(data, b, DZ), view(data, b, MD), \
+        view(data, b, CD), view(data, b, KD)
     for i in range(dz.shape[0]):
-        ddz = (-tau_hat[i] - cd[i] * dz[i] - kd[i] * z[i]) / md[i]
+        ddz = (-tau_ext_hat[i] - cd[i] * dz[i] - kd[i] * z[i]) / md[i]
         if vector_space:
             q_r[i] = q_d[i] + z[i]
         dq_r[i] = dq_d[i] + dz[i]
@@ -53,6 +56,7 @@ class AdmittanceModel(PeriodicBlock):
     name = "admittance"
     description = "admittance model of Eq. (2) driven by the force estimate"
     Params = AdmittanceParams
+    LAYOUT = LAYOUT
 
     def __init__(self, model: RobotModel, control_period: float,
                  params: ParamsInput = None, enabled: bool = True) -> None:
@@ -68,7 +72,7 @@ class AdmittanceModel(PeriodicBlock):
                                 ("Md", n, False), ("Cd", n, False), ("Kd", n, False)])
         self.q_r, self.dq_r, self.ddq_r, self._z, self._dz = (
             self.signals[k] for k in ("q_r", "dq_r", "ddq_r", "z", "dz"))
-        self._bounds = self.signals.bounds(("q_r", "dq_r", "ddq_r", "z", "dz", "Md", "Cd", "Kd"))
+        self._bounds = self.signals.bounds(LAYOUT)
         self._zero = np.zeros(n)
         self._vector_space = model.is_vector_space
         self.reset()
@@ -95,3 +99,17 @@ class AdmittanceModel(PeriodicBlock):
             self.q_r[:] = pin.integrate(self.model.model, q_d, self._z)
         _admittance_step(q_d, dq_d, ddq_d, tau_ext_hat if self.enabled else self._zero,
                          self.signals.data, self._bounds, self.h, self._vector_space)
+
+    def reference_step(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
+                       tau_ext_hat: np.ndarray) -> None:
+        """Eq. (2) in numpy: z'' = Md^-1 (-tau_ext_hat - Cd z' - Kd z), z = q_r ⊖ q_d."""
+        s = self.signals
+        tau = tau_ext_hat if self.enabled else self._zero
+        z, dz = s["z"].copy(), s["dz"].copy()
+        ddz = (-tau - s["Cd"] * dz - s["Kd"] * z) / s["Md"]           # (2)
+        s["q_r"][:] = q_d + z if self._vector_space \
+            else pin.integrate(self.model.model, q_d, z)                # q_r = q_d ⊕ z
+        s["dq_r"][:] = dq_d + dz
+        s["ddq_r"][:] = ddq_d + ddz
+        s["z"][:] = z + self.h * dz                                     # explicit Euler
+        s["dz"][:] = dz + self.h * ddz

@@ -13,27 +13,49 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..functions import phi_e1_into, phi_into, singularity_coefficients
+from ..functions import (
+    phi_e1_into,
+    phi_e1_reference,
+    phi_into,
+    phi_reference,
+    singularity_coefficients,
+)
+from ..layout import view
 from ..parameters import Params, param
-from .base import Controller, inverse_dynamics_law, tracking_errors
+from .base import (
+    ACC,
+    BASE_LAYOUT,
+    E1,
+    E2,
+    TAU,
+    Controller,
+    inverse_dynamics_law,
+    reference_errors,
+    reference_torque,
+    tracking_errors,
+)
+
+LAYOUT = BASE_LAYOUT + ("s_ec", "phi_e1", "phi_e1_slope", "phi_e2_s_ec", "band", "k1", "k2")
+S_EC, PHI_E1, PHI_E1_SLOPE, PHI_E2_S_EC, BAND, K1, K2 = range(len(BASE_LAYOUT), 11)
+CONSTANTS = ("T_ec1", "rho_ec1", "T_ec2", "rho_ec2")
+T_EC1, RHO_EC1, T_EC2, RHO_EC2 = range(4)
 
 
 @njit(cache=True)
-def _at_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
-    tau, e1, e2, acc, s_ec, pe1, slope, tmp, band, k1, k2 = (
-        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
-        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
-        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]], data[b[8, 0]:b[8, 1]],
-        data[b[9, 0]:b[9, 1]], data[b[10, 0]:b[10, 1]])
-    T1, rho1, T2, rho2 = c[0], c[1], c[2], c[3]
+def _at_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc = view(data, b, TAU), view(data, b, E1), view(data, b, E2), \
+        view(data, b, ACC)
+    s_ec, phi_e1, slope, phi_e2_s_ec = view(data, b, S_EC), view(data, b, PHI_E1), \
+        view(data, b, PHI_E1_SLOPE), view(data, b, PHI_E2_S_EC)
     tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
-    phi_e1_into(e1, T1, rho1, band, k1, k2, pe1, slope)
+    phi_e1_into(e1, c[T_EC1], c[RHO_EC1], view(data, b, BAND), view(data, b, K1),
+                view(data, b, K2), phi_e1, slope)
     for i in range(e1.shape[0]):
-        s_ec[i] = e2[i] + pe1[i]
-    phi_into(s_ec, T2, rho2, tmp)
+        s_ec[i] = e2[i] + phi_e1[i]
+    phi_into(s_ec, c[T_EC2], c[RHO_EC2], phi_e2_s_ec)
     for i in range(e1.shape[0]):
-        acc[i] = ddq_r[i] - slope[i] * e2[i] - tmp[i]
-    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
+        acc[i] = ddq_r[i] - slope[i] * e2[i] - phi_e2_s_ec[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
 
 
 class ArbitraryTimeSMCParams(Params):
@@ -54,13 +76,9 @@ class ArbitraryTimeSMC(Controller):
     name = "arbitrary_time"
     description = "the paper's arbitrary-time sliding-mode controller (Eq. 15)"
     Params = ArbitraryTimeSMCParams
-
-    def __init__(self, model, control_period, params=None) -> None:
-        super().__init__(model, control_period, params)
-        prm: ArbitraryTimeSMCParams = self.params
-        self._compile(_at_step, ("s_ec", "phi_e1", "slope", "tmp", "band", "k1", "k2"),
-                      [prm.T_ec1, prm.rho_ec1, prm.T_ec2, prm.rho_ec2])
-        self.reset()
+    LAYOUT = LAYOUT
+    CONSTANTS = CONSTANTS
+    kernel = staticmethod(_at_step)
 
     def reset(self) -> None:
         super().reset()
@@ -72,5 +90,23 @@ class ArbitraryTimeSMC(Controller):
 
     def signal_spec(self):
         n = self.nv
-        return [("s_ec", n, True), ("phi_e1", n, False), ("slope", n, False), ("tmp", n, False),
-                ("band", n, False), ("k1", n, False), ("k2", n, False)]
+        return [("s_ec", n, True), ("phi_e1", n, False), ("phi_e1_slope", n, False),
+                ("phi_e2_s_ec", n, False), ("band", n, False), ("k1", n, False),
+                ("k2", n, False)]
+
+    def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
+        """Eq. (15) in numpy (paper-notes §9)."""
+        s, prm = self.signals, self.params
+        e1, e2 = reference_errors(self.model, q, dq, q_r, dq_r)   # e1 = q - q_r, e2 = q' - q_r'
+        phi_e1, slope = phi_e1_reference(e1, prm.T_ec1, prm.rho_ec1, s["band"], s["k1"],
+                                         s["k2"])
+        s_ec = e2 + phi_e1                                         # s_ec = e2 + Phi_e1(e1)
+        phi_e2 = phi_reference(s_ec, prm.T_ec2, prm.rho_ec2)
+        # (15) tau = C q' + G - v_F + M (q_r'' - dPhi_e1/dt - Phi_e2(s_ec)),
+        #      dPhi_e1/dt = Phi_e1'(e1) e2 per joint
+        acc = ddq_r - slope * e2 - phi_e2
+        tau = reference_torque(M, C, G, dq, acc, tau_ext_hat)
+        for name, value in (("e1", e1), ("e2", e2), ("s_ec", s_ec), ("phi_e1", phi_e1),
+                            ("phi_e1_slope", slope), ("phi_e2_s_ec", phi_e2), ("acc", acc),
+                            ("tau", tau)):
+            s[name][:] = value

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+import abc
+from typing import Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..block import PeriodicBlock
+from ..block import ParamsInput, PeriodicBlock
+from ..layout import pack_constants
 from ..model import DynamicsTerms, RobotModel
-from ..parameters import Params
 from ..signals import Signals
 
 
@@ -34,29 +35,67 @@ def inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau) -> None:
         tau[i] = s
 
 
-class Controller(PeriodicBlock):
+#: buffer rows every law shares, first in its layout
+BASE_LAYOUT = ("tau", "e1", "e2", "acc")
+TAU, E1, E2, ACC = range(4)
+
+
+def reference_errors(model, q, dq, q_r, dq_r) -> tuple[np.ndarray, np.ndarray]:
+    """e1 = q ⊖ q_r (plain difference on vector spaces) and e2 = q̇ − q̇_r, in numpy."""
+    e1 = q - q_r if model.is_vector_space else pin.difference(model.model, q_r, q)
+    return e1, dq - dq_r
+
+
+def reference_torque(M, C, G, dq, acc, tau_ext_hat) -> np.ndarray:
+    """Eq. (15)'s structure in numpy: τ = C q̇ + G − τ̂ext + M a [N m]."""
+    return C @ dq + G - tau_ext_hat + M @ acc
+
+
+class Controller(PeriodicBlock, abc.ABC):
     r"""Tracks the (reshaped) reference :math:`q_r, \dot q_r, \ddot q_r`.
 
-    A law subclasses this and calls :meth:`_compile` with its compiled step, its own signals
-    and its constants.
+    A law declares its compiled step (:attr:`kernel`), its buffer rows after
+    :data:`BASE_LAYOUT` (``LAYOUT``, with the signals of :meth:`signal_spec`), the names of its
+    constants (``CONSTANTS``: its parameters' field names, or keys of
+    :meth:`derived_constants`), and a plain-numpy :meth:`reference_step`. Forgetting the
+    kernel or the twin fails at construction (abstract members).
 
     Attributes:
         signals: the block's state and diagnostics in one buffer; ``tau`` is the output.
     """
 
+    LAYOUT: ClassVar[tuple[str, ...]] = BASE_LAYOUT
+    CONSTANTS: ClassVar[tuple[str, ...]] = ()
+
     def __init__(self, model: RobotModel, control_period: float,
-                 params: Params | Mapping[str, Any] | None = None) -> None:
+                 params: ParamsInput = None) -> None:
         super().__init__(model, control_period, params)
         n = self.nv
         self.signals = Signals([("tau", n, True), ("e1", n, True), ("e2", n, False),
                                 ("acc", n, False), *self.signal_spec()])
         self.tau = self.signals["tau"]
-        self._e1, self._e2, self._acc = (self.signals[k] for k in ("e1", "e2", "acc"))
+        self._e1 = self.signals["e1"]
         self._e1_given = not model.is_vector_space
+        self._bounds = self.signals.bounds(self.LAYOUT)
+        self._consts = pack_constants(self.CONSTANTS, self.params, **self.derived_constants())
+        self._kernel = self.kernel
+        self.reset()
+
+    @property
+    @abc.abstractmethod
+    def kernel(self) -> Any:
+        """The compiled step, ``kernel(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data,
+        bounds, consts, e1_given)``: errors, commanded acceleration and Eq. (15)'s torque
+        (declare it as ``kernel = staticmethod(_my_step)``).
+        """
 
     def signal_spec(self) -> list[tuple[str, int, bool]]:
         """Extra (name, size, recorded) signals of this law."""
         return []
+
+    def derived_constants(self) -> dict[str, float]:
+        """Constants of ``CONSTANTS`` that are not parameter fields (default: none)."""
+        return {}
 
     def reset(self) -> None:
         """Clear the law's state."""
@@ -91,13 +130,8 @@ class Controller(PeriodicBlock):
         self._kernel(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, self.signals.data,
                      self._bounds, self._consts, given)
 
-    #: compiled step ``kernel(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, bounds, consts,
-    #: e1_given)``: errors, commanded acceleration and Eq. (15)'s torque; ``bounds`` rows are
-    #: tau, e1, e2, acc, then the law's own signals (``law_signals``).
-    _kernel: Any = None
-
-    def _compile(self, kernel: Any, law_signals: tuple[str, ...], consts: list[float]) -> None:
-        """Bind the law's compiled step, its signals and its constants."""
-        self._kernel = kernel
-        self._bounds = self.signals.bounds(("tau", "e1", "e2", "acc", *law_signals))
-        self._consts = np.array(consts, dtype=float)
+    @abc.abstractmethod
+    def reference_step(self, q: np.ndarray, dq: np.ndarray, q_r: np.ndarray, dq_r: np.ndarray,
+                       ddq_r: np.ndarray, tau_ext_hat: np.ndarray, M: np.ndarray,
+                       C: np.ndarray, G: np.ndarray) -> None:
+        """:meth:`step` in plain numpy, written as the paper writes the law (its twin)."""

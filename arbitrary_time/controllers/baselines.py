@@ -11,35 +11,53 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..functions import predefined_phi_into
+from ..functions import predefined_phi_into, predefined_phi_reference
+from ..layout import view
 from ..parameters import Params, param
-from .base import Controller, inverse_dynamics_law, tracking_errors
+from .base import (
+    ACC,
+    BASE_LAYOUT,
+    E1,
+    E2,
+    TAU,
+    Controller,
+    inverse_dynamics_law,
+    reference_errors,
+    reference_torque,
+    tracking_errors,
+)
+
+PT_LAYOUT = BASE_LAYOUT + ("s_ec", "phi_pt_s_ec")
+S_EC, PHI_PT_S_EC = range(len(BASE_LAYOUT), 6)
+PT_CONSTANTS = ("lam", "T_c", "eta")
+LAM, T_C, ETA = range(3)
+PD_CONSTANTS = ("kp", "kd")
+KP, KD = range(2)
 
 
 @njit(cache=True)
-def _pt_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
-    tau, e1, e2, acc, s, tmp = (data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]],
-                                data[b[2, 0]:b[2, 1]], data[b[3, 0]:b[3, 1]],
-                                data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]])
-    lam, T, eta = c[0], c[1], c[2]
+def _pt_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc = view(data, b, TAU), view(data, b, E1), view(data, b, E2), \
+        view(data, b, ACC)
+    s_ec, phi_pt = view(data, b, S_EC), view(data, b, PHI_PT_S_EC)
+    lam = c[LAM]
     tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     for i in range(e1.shape[0]):
-        s[i] = e2[i] + lam * e1[i]
-    predefined_phi_into(s, T, eta, tmp)
+        s_ec[i] = e2[i] + lam * e1[i]
+    predefined_phi_into(s_ec, c[T_C], c[ETA], phi_pt)
     for i in range(e1.shape[0]):
-        acc[i] = ddq_r[i] - lam * e2[i] - tmp[i]
-    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
+        acc[i] = ddq_r[i] - lam * e2[i] - phi_pt[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
 
 
 @njit(cache=True)
-def _pd_step(q, dq, q_r, dq_r, ddq_r, tau_hat, M, C, G, data, b, c, e1_given) -> None:
-    tau, e1, e2, acc = (data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
-                        data[b[3, 0]:b[3, 1]])
-    kp, kd = c[0], c[1]
+def _pd_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given) -> None:
+    tau, e1, e2, acc = view(data, b, TAU), view(data, b, E1), view(data, b, E2), \
+        view(data, b, ACC)
     tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     for i in range(e1.shape[0]):
-        acc[i] = ddq_r[i] - kd * e2[i] - kp * e1[i]
-    inverse_dynamics_law(M, C, G, dq, acc, tau_hat, tau)
+        acc[i] = ddq_r[i] - c[KD] * e2[i] - c[KP] * e1[i]
+    inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
 
 
 class PredefinedTimeSMCParams(Params):
@@ -52,19 +70,33 @@ class PredefinedTimeSMCParams(Params):
 
 
 class PredefinedTimeSMC(Controller):
-    """Predefined-time SMC of [13] with a linear sliding surface (Fig. 5 comparison)."""
+    """Predefined-time SMC of [13] with a linear sliding surface (Fig. 5 comparison).
+
+    Its surface s_ec = e2 + λ e1 is recorded under the same name as Eq. (15)'s, as Fig. 5(c)
+    compares them.
+    """
 
     name = "predefined_time"
     description = "predefined-time SMC of [13] with linear surface (Fig. 5 baseline)"
     Params = PredefinedTimeSMCParams
-
-    def __init__(self, model, control_period, params=None) -> None:
-        super().__init__(model, control_period, params)
-        p = self.params
-        self._compile(_pt_step, ("s_ec", "tmp"), [p.lam, p.T_c, p.eta])
+    LAYOUT = PT_LAYOUT
+    CONSTANTS = PT_CONSTANTS
+    kernel = staticmethod(_pt_step)
 
     def signal_spec(self):
-        return [("s_ec", self.nv, True), ("tmp", self.nv, False)]
+        return [("s_ec", self.nv, True), ("phi_pt_s_ec", self.nv, False)]
+
+    def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
+        """s_ec = e2 + λ e1, τ = C q̇ + G − v_F + M (q̈_r − λ e2 − Φ_pt(s_ec)) (paper-notes §10)."""
+        s, prm = self.signals, self.params
+        e1, e2 = reference_errors(self.model, q, dq, q_r, dq_r)
+        s_ec = e2 + prm.lam * e1
+        phi_pt = predefined_phi_reference(s_ec, prm.T_c, prm.eta)
+        acc = ddq_r - prm.lam * e2 - phi_pt
+        tau = reference_torque(M, C, G, dq, acc, tau_ext_hat)
+        for name, value in (("e1", e1), ("e2", e2), ("s_ec", s_ec), ("phi_pt_s_ec", phi_pt),
+                            ("acc", acc), ("tau", tau)):
+            s[name][:] = value
 
 
 class ComputedTorquePDParams(Params):
@@ -81,7 +113,14 @@ class ComputedTorquePD(Controller):
     name = "computed_torque"
     description = "computed-torque PD (exponential convergence)"
     Params = ComputedTorquePDParams
+    CONSTANTS = PD_CONSTANTS
+    kernel = staticmethod(_pd_step)
 
-    def __init__(self, model, control_period, params=None) -> None:
-        super().__init__(model, control_period, params)
-        self._compile(_pd_step, (), [self.params.kp, self.params.kd])
+    def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
+        """τ = C q̇ + G − τ̂ext + M (q̈_r − kd e2 − kp e1)."""
+        s, prm = self.signals, self.params
+        e1, e2 = reference_errors(self.model, q, dq, q_r, dq_r)
+        acc = ddq_r - prm.kd * e2 - prm.kp * e1
+        for name, value in (("e1", e1), ("e2", e2), ("acc", acc),
+                            ("tau", reference_torque(M, C, G, dq, acc, tau_ext_hat))):
+            s[name][:] = value

@@ -16,48 +16,61 @@ import math
 import numpy as np
 from numba import njit
 
-from ..functions import phi_into
+from ..functions import phi_into, phi_reference
+from ..layout import pack_constants, view
 from ..parameters import Params, param
 from .base import Observer
 from .momentum_rate import RATE_SOURCES, momentum_terms, source_residual
 
+#: buffer layout of the compiled step (rows of ``bounds``)
+LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "alpha_o",
+          "r_o", "u_bar", "phi1_e_vir", "phi2_s_o")
+(P, W, W_PREV, TAU_RAW, XI, TAU_EXT_HAT, S_O, E_VIR, ALPHA_O, R_O, U_BAR, PHI1_E_VIR,
+ PHI2_S_O) = range(13)
+#: constants of the compiled step: parameters by their field names, then derived values
+CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
+             "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain")
+(T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
+ SOURCE_MODE, FILTER_GAIN) = range(13)
+
 
 @njit(cache=True)
-def _observer_step(M, C, G, dq, tau_prev, tau_true, data, b, src, c):
-    p, w, w_prev, tau_raw, xi, v_f, s_o, e_vir, alpha, r_o, u_bar, tmp = (
-        data[b[0, 0]:b[0, 1]], data[b[1, 0]:b[1, 1]], data[b[2, 0]:b[2, 1]],
-        data[b[3, 0]:b[3, 1]], data[b[4, 0]:b[4, 1]], data[b[5, 0]:b[5, 1]],
-        data[b[6, 0]:b[6, 1]], data[b[7, 0]:b[7, 1]], data[b[8, 0]:b[8, 1]],
-        data[b[9, 0]:b[9, 1]], data[b[10, 0]:b[10, 1]], data[b[11, 0]:b[11, 1]])
-    mode, L, h, T1, rho1, T2, rho2 = int(c[0]), c[1], c[2], c[3], c[4], c[5], c[6]
-    beta_od, a_o, delta_od, gamma_o, eps_o, filt = c[7], c[8], c[9], c[10], c[11], c[12]
+def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
+    p, w, w_prev, tau_raw = view(data, b, P), view(data, b, W), view(data, b, W_PREV), \
+        view(data, b, TAU_RAW)
+    xi, v_f, s_o, e_vir = view(data, b, XI), view(data, b, TAU_EXT_HAT), view(data, b, S_O), \
+        view(data, b, E_VIR)
+    alpha, r_o, u_bar = view(data, b, ALPHA_O), view(data, b, R_O), view(data, b, U_BAR)
+    phi1_e_vir, phi2_s_o = view(data, b, PHI1_E_VIR), view(data, b, PHI2_S_O)
+    h = c[H]
     n = p.shape[0]
     momentum_terms(M, C, G, dq, p, w)
-    source_residual(mode, p, w_prev, tau_prev, tau_true, src, h, L, tau_raw)
+    source_residual(int(c[SOURCE_MODE]), p, w_prev, tau_prev, tau_ext, src, h,
+                    c[DIFFERENTIATOR_GAIN], tau_raw)
     # Eq. (7), explicit Euler over the period that ended: xi_k = xi_{k-1} + h xi_dot_{k-1}.
-    phi_into(e_vir, T1, rho1, tmp)
+    phi_into(e_vir, c[T_O1], c[RHO_O1], phi1_e_vir)
     for i in range(n):
-        xi[i] += h * (w_prev[i] + tau_prev[i] - tmp[i] + v_f[i])
+        xi[i] += h * (w_prev[i] + tau_prev[i] - phi1_e_vir[i] + v_f[i])
         e_vir[i] = xi[i] - p[i]
         s_o[i] = v_f[i] - tau_raw[i]
     # Eq. (8) injection and Eq. (14) low-pass (exact zero-order-hold update).
-    phi_into(s_o, T2, rho2, tmp)
+    phi_into(s_o, c[T_O2], c[RHO_O2], phi2_s_o)
     per_joint = alpha.shape[0] > 1
     norm2 = 0.0
     for i in range(n):
         a_i = alpha[i] if per_joint else alpha[0]
         sgn = 1.0 if s_o[i] > 0 else (-1.0 if s_o[i] < 0 else 0.0)
-        u = -a_i * sgn - tmp[i]
-        u_bar[i] += filt * (u - u_bar[i])
+        u = -a_i * sgn - phi2_s_o[i]
+        u_bar[i] += c[FILTER_GAIN] * (u - u_bar[i])
         norm2 += u_bar[i] * u_bar[i]
         v_f[i] += h * u
     # Eqs. (10)-(13): dual-layer adaptation of alpha_o (clamped at 0).
     for j in range(alpha.shape[0]):
         mag = abs(u_bar[j]) if per_joint else math.sqrt(norm2)
-        delta = alpha[j] - mag / a_o - eps_o
-        if abs(delta) > delta_od:
-            r_o[j] += h * gamma_o * abs(delta)
-        beta = beta_od + r_o[j]
+        delta = alpha[j] - mag / c[A_O] - c[EPS_O]
+        if abs(delta) > c[DELTA_OD]:
+            r_o[j] += h * c[GAMMA_O] * abs(delta)
+        beta = c[BETA_OD] + r_o[j]
         sgn = 1.0 if delta > 0 else (-1.0 if delta < 0 else 0.0)
         alpha[j] = max(0.0, alpha[j] - h * beta * sgn)
     for i in range(n):
@@ -86,43 +99,69 @@ class ArbitraryTimeParams(Params):
 
 
 class ArbitraryTimeObserver(Observer):
-    """Yang-Hua-Li arbitrary-time sliding-mode force observer (Eqs. 7-14)."""
+    """Yang-Hua-Li arbitrary-time sliding-mode force observer (Eqs. 5-14, paper-notes §6-§8)."""
 
     name = "arbitrary_time"
     description = "the paper's arbitrary-time two-layer adaptive sliding-mode observer"
     Params = ArbitraryTimeParams
+    LAYOUT = LAYOUT
+    CONSTANTS = CONSTANTS
 
     def __init__(self, model, control_period, params=None) -> None:
         super().__init__(model, control_period, params)
         prm: ArbitraryTimeParams = self.params
         self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm.differentiator_gain)
         self.reads_true_torque = self.source.is_oracle  # type: ignore[misc]
-        self._bounds = self.signals.bounds(
-            ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "alpha_o",
-             "r_o", "u_bar", "tmp"))
-        self._consts = np.array([self.source.mode, prm.differentiator_gain, self.h, prm.T_o1,
-                                 prm.rho_o1, prm.T_o2, prm.rho_o2, prm.beta_od, prm.a_o,
-                                 prm.delta_od, prm.gamma_o, prm.eps_o,
-                                 -math.expm1(-self.h / prm.iota_o)])
+        self._bounds = self.signals.bounds(LAYOUT)
+        self._consts = pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
+                                      filter_gain=-math.expm1(-self.h / prm.iota_o))
 
     def signal_spec(self):
         n = self.nv
         k = n if self.params.per_joint_gain else 1
         return [("s_o", n, True), ("e_vir", n, True), ("alpha_o", k, True), ("r_o", k, True),
                 ("u_bar", n, True), ("xi", n, False), ("tau_raw", n, False), ("p", n, False),
-                ("w", n, False), ("w_prev", n, False), ("tmp", n, False)]
+                ("w", n, False), ("w_prev", n, False), ("phi1_e_vir", n, False),
+                ("phi2_s_o", n, False)]
 
     def _reset(self, q, dq, terms) -> None:
         s = self.signals
         p, w, w_prev = s["p"], s["w"], s["w_prev"]
         momentum_terms(terms.M, terms.C, terms.G, dq, p, w)
         w_prev[:] = w
-        self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (paper-notes §11)
+        self.signals["xi"][:] = p  # xi(0) = p(0): e_vir(0) = 0 (paper-notes §6)
         self.source.reset(p)
 
-    def step(self, q, dq, tau_prev, M, C, G, tau_ext_true) -> None:
-        if self.reads_true_torque and tau_ext_true is None:
+    def step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
+        if self.reads_true_torque and tau_ext is None:
             raise ValueError("the oracle momentum-rate source needs the true external torque")
-        _observer_step(M, C, G, dq, tau_prev,
-                       tau_ext_true if tau_ext_true is not None else tau_prev,
+        _observer_step(M, C, G, dq, tau_prev, tau_ext if tau_ext is not None else tau_prev,
                        self.signals.data, self._bounds, self.source.state, self._consts)
+
+    def reference_step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
+        """:meth:`step` in plain numpy, equation by equation (the compiled step's twin)."""
+        s, prm, h = self.signals, self.params, self.h
+        p, w_prev = M @ dq, s["w_prev"].copy()
+        s["p"][:], s["w"][:] = p, C.T @ dq - G                       # p = M q', w = C^T q' - G
+        s["tau_raw"][:] = self.source.reference_residual(p, w_prev, tau_prev, tau_ext)  # (5)
+        v_f, alpha = s["tau_ext_hat"], s["alpha_o"]
+        # (7) xi' = C^T q' - G + tau - Phi_1(e_vir) + v_F, explicit Euler over the last period
+        s["phi1_e_vir"][:] = phi_reference(s["e_vir"], prm.T_o1, prm.rho_o1)
+        s["xi"][:] = s["xi"] + h * (w_prev + tau_prev - s["phi1_e_vir"] + v_f)
+        s["e_vir"][:] = s["xi"] - p                        # e_vir = xi - x2 (after Eq. 6)
+        s["s_o"][:] = v_f - s["tau_raw"]             # s_o = e_vir' + Phi_1 = v_F - tau_raw (Thm 1)
+        # (8) v_F' = -alpha_o sign(s_o) - Phi_2(s_o)
+        s["phi2_s_o"][:] = phi_reference(s["s_o"], prm.T_o2, prm.rho_o2)
+        u = -alpha * np.sign(s["s_o"]) - s["phi2_s_o"]
+        # (14) iota_o u_bar' = u - u_bar, exact zero-order-hold update
+        s["u_bar"][:] = s["u_bar"] + -math.expm1(-h / prm.iota_o) * (u - s["u_bar"])
+        v_f[:] = v_f + h * u
+        # (13) delta_o = alpha_o - |u_bar| / a_o - eps_o
+        mag = np.abs(s["u_bar"]) if alpha.size > 1 else np.linalg.norm(s["u_bar"])
+        delta = alpha - mag / prm.a_o - prm.eps_o
+        # (12) r_o' = gamma_o |delta_o| outside the dead band delta_od
+        s["r_o"][:] = s["r_o"] + np.where(np.abs(delta) > prm.delta_od,
+                                          h * prm.gamma_o * np.abs(delta), 0.0)
+        beta = prm.beta_od + s["r_o"]                                 # (11)
+        alpha[:] = np.maximum(0.0, alpha - h * beta * np.sign(delta))  # (10), clamped at 0
+        s["w_prev"][:] = s["w"]

@@ -31,6 +31,9 @@ class Observer(PeriodicBlock, abc.ABC):
     """
 
     reads_true_torque: ClassVar[bool] = False
+    #: names of the compiled step's buffer rows and constants (see :mod:`arbitrary_time.layout`)
+    LAYOUT: ClassVar[tuple[str, ...]] = ()
+    CONSTANTS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None) -> None:
@@ -53,7 +56,7 @@ class Observer(PeriodicBlock, abc.ABC):
 
     def update(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
                terms: DynamicsTerms | None = None,
-               tau_ext_true: np.ndarray | None = None) -> np.ndarray:
+               tau_ext: np.ndarray | None = None) -> np.ndarray:
         r"""Advance one control period and return the estimate.
 
         Args:
@@ -61,17 +64,27 @@ class Observer(PeriodicBlock, abc.ABC):
             dq: measured joint velocity, shape (nv,) [rad/s].
             tau_prev: torque applied over the period that just ended, shape (nv,) [N m].
             terms: M, C, G at (q, dq); computed from the model when omitted.
-            tau_ext_true: the true external torque; read only by the ``oracle`` ablation.
+            tau_ext: the true external torque; read only by the ``oracle`` ablation.
 
         Returns:
             :math:`\hat\tau_{ext}`, shape (nv,) [N m] (the block's own buffer: copy to keep).
         """
         if terms is None:
             terms = self.model.terms(q, dq)
-        self.step(q, dq, tau_prev, terms.M, terms.C, terms.G, tau_ext_true)
+        self.step(q, dq, tau_prev, terms.M, terms.C, terms.G, tau_ext)
         return self.tau_ext_hat
 
     @abc.abstractmethod
     def step(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray, M: np.ndarray,
-             C: np.ndarray, G: np.ndarray, tau_ext_true: np.ndarray | None) -> None:
+             C: np.ndarray, G: np.ndarray, tau_ext: np.ndarray | None) -> None:
         """:meth:`update` without checks, M, C, G given (the simulator's hot path)."""
+
+    @abc.abstractmethod
+    def reference_step(self, q: np.ndarray, dq: np.ndarray, tau_prev: np.ndarray,
+                       M: np.ndarray, C: np.ndarray, G: np.ndarray,
+                       tau_ext: np.ndarray | None) -> None:
+        """:meth:`step` in plain numpy, written as the paper writes the equations.
+
+        The compiled step is held to it at 1e-12 (``tests/test_twins.py``); a new law may ship
+        with this method first and its compiled step later.
+        """

@@ -97,6 +97,11 @@ class MomentumRateSource(abc.ABC):
     def reset(self, p: np.ndarray) -> None:
         """Start from the momentum measured at t = 0."""
 
+    @abc.abstractmethod
+    def reference_residual(self, p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray,
+                           tau_ext: np.ndarray | None) -> np.ndarray:
+        """τ_raw in plain numpy, advancing :attr:`state` (the compiled mode's twin)."""
+
 
 class BackwardDifference(MomentumRateSource):
     r""":math:`\dot p_k \approx (p_k - p_{k-1})/h` (the default; realistic and cheap)."""
@@ -108,6 +113,12 @@ class BackwardDifference(MomentumRateSource):
     def reset(self, p: np.ndarray) -> None:
         self.state[:] = 0.0
         self.state[: self.nv] = p
+
+    def reference_residual(self, p, w_prev, tau_prev, tau_ext):
+        p_prev = self.state[: self.nv]
+        tau_raw = (p - p_prev) / self.h - w_prev - tau_prev  # p' ~ (p_k - p_{k-1}) / h in (5)
+        p_prev[:] = p
+        return tau_raw
 
 
 class SlidingModeDifferentiator(MomentumRateSource):
@@ -128,6 +139,16 @@ class SlidingModeDifferentiator(MomentumRateSource):
         self.state[:] = 0.0
         self.state[n:2 * n] = p
 
+    def reference_residual(self, p, w_prev, tau_prev, tau_ext):
+        n, h, L = self.nv, self.h, self.gain
+        integral, z0, z1 = self.state[:n], self.state[n:2 * n], self.state[2 * n:]
+        integral[:] = integral + h * (w_prev + tau_prev)      # sigma = p - int (w + tau) dt
+        e = z0 - (p - integral)
+        # Levant: z0' = -1.5 L^(1/2) |e|^(1/2) sign(e) + z1,  z1' = -1.1 L sign(e)
+        z0[:] = z0 + h * (-1.5 * np.sqrt(L) * np.sqrt(np.abs(e)) * np.sign(e) + z1)
+        z1[:] = z1 + h * (-1.1 * L * np.sign(e))
+        return z1.copy()
+
 
 class Oracle(MomentumRateSource):
     """ABLATION ONLY: reads the true external torque (the paper's converged-differentiator
@@ -141,6 +162,9 @@ class Oracle(MomentumRateSource):
 
     def reset(self, p: np.ndarray) -> None:
         self.state[:] = 0.0
+
+    def reference_residual(self, p, w_prev, tau_prev, tau_ext):
+        return np.array(tau_ext, dtype=float)
 
 
 RATE_SOURCES: dict[str, type[MomentumRateSource]] = {

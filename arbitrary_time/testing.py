@@ -1,0 +1,90 @@
+"""Test helpers (not part of the public API).
+
+Block cases drawn from the registries (the contract and twin tests take their cases from
+here, so a newly registered block is covered without editing a test) and fault injection
+into a running simulation (``Simulator.run(faults=[Fault(...)])``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+from .exceptions import ConfigError
+from .parameters import Params
+
+
+def param_variants(params_cls: type[Params]) -> list[dict[str, Any]]:
+    """The defaults, then one variant per non-default choice and per flipped switch.
+
+    A ``choices`` field contributes each choice other than its default, a bool field its
+    opposite value: every code path a parameter selects is exercised once.
+    """
+    variants: list[dict[str, Any]] = [{}]
+    for f in dataclasses.fields(params_cls):
+        choices = f.metadata.get("choices") or ()
+        for choice in choices:
+            if choice != f.default:
+                variants.append({f.name: choice})
+        if isinstance(f.default, bool) and not choices:
+            variants.append({f.name: not f.default})
+    return variants
+
+
+def block_cases(registry: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """(name, params) for every block of a registry and every variant of its parameters."""
+    return [(name, variant) for name, cls in registry.items()
+            for variant in param_variants(cls.Params)]
+
+
+def case_id(case: tuple[str, dict[str, Any]]) -> str:
+    """A readable pytest id: ``arbitrary_time[rate_source=oracle]``."""
+    name, params = case
+    if not params:
+        return name
+    return name + "[" + ",".join(f"{k}={v}" for k, v in params.items()) + "]"
+
+
+@dataclasses.dataclass(frozen=True)
+class Fault:
+    """Write ``value`` into ``target[index]`` at the start of control step ``step``.
+
+    ``target`` is one of "q", "dq", "tau", "tau_ext", "observer", "controller", "admittance"
+    (the last three: the block's whole signal buffer). A ``tau_ext`` fault lands after the
+    environment's evaluation, the others before the step's measurement.
+    """
+
+    step: int
+    target: str
+    index: int = 0
+    value: float = math.nan
+
+
+class FaultInjector:
+    """Applies a run's faults; the simulator calls it only when there are faults."""
+
+    def __init__(self, simulator: Any, faults: Sequence[Fault]) -> None:
+        sim = simulator.sim
+        targets = {"q": sim["q"], "dq": sim["dq"], "tau": simulator.controller.tau,
+                   "tau_ext": sim["tau_ext"], "observer": simulator.observer.signals.data,
+                   "controller": simulator.controller.signals.data,
+                   "admittance": simulator.admittance.signals.data}
+        for fault in faults:
+            if fault.target not in targets:
+                raise ConfigError(f"unknown fault target {fault.target!r}; choose from "
+                                  f"{', '.join(targets)}", "fault")
+        self._targets = targets
+        self._at = {f.step: f for f in faults}
+
+    def before_environment(self, k: int) -> None:
+        """Faults of step k on everything but τ_ext."""
+        fault = self._at.get(k)
+        if fault is not None and fault.target != "tau_ext":
+            self._targets[fault.target][fault.index] = fault.value
+
+    def after_environment(self, k: int) -> None:
+        """A τ_ext fault of step k, over the environment's value."""
+        fault = self._at.get(k)
+        if fault is not None and fault.target == "tau_ext":
+            self._targets[fault.target][fault.index] = fault.value
