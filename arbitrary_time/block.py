@@ -27,6 +27,9 @@ class Block:
     Params: ClassVar[type[Params]] = Params
     #: an instance of the block's own ``Params`` subclass (typed Any: its fields vary per block)
     params: Any
+    #: parameters under which the block shows its behaviour in a 50 ms contract run from the
+    #: robot's home posture (e.g. a contact plane inside the tool); merged into every case
+    contract_params: ClassVar[Mapping[str, Any]] = {}
 
     def __init__(self, model: RobotModel, params: ParamsInput = None) -> None:
         self.model = model
@@ -35,6 +38,21 @@ class Block:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r})"
+
+    @classmethod
+    def designed_bounds(cls, params: Mapping[str, Any],
+                        result: Any) -> dict[str, tuple[float, str]]:
+        """The settling-time bounds this block was designed to meet, by recorded quantity.
+
+        Args:
+            params: the block's parameters as recorded in a result's metadata.
+            result: the run (for bounds that depend on an initial value, e.g. Lemma 1's).
+
+        Returns:
+            ``{quantity: (bound [s], how it is obtained)}``; empty for a block without a
+            finite-time guarantee.
+        """
+        return {}
 
 
 class PeriodicBlock(Block):

@@ -159,6 +159,7 @@ class EndEffectorContact(Environment):
     name = "contact"
     description = "end-effector contact: a plane or a spring at a frame (J^T f)"
     Params = ContactParams
+    contract_params = {"offset": -0.01}  # the plane 1 cm inside the tool at home
 
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)

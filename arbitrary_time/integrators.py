@@ -43,11 +43,17 @@ def substeps(control_period: float, plant_step: float | None) -> int:
     return n
 
 
+@njit(inline="always")
+def rk4_increment(dt, k1, k2, k3, k4):
+    r"""RK4's weighted sum :math:`\frac{dt}{6}(k_1 + 2k_2 + 2k_3 + k_4)` (one element)."""
+    return dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 @njit(cache=True)
 def rk4_combine(k1, k2, k3, k4, dt, out) -> None:
-    r"""RK4's weighted sum :math:`\frac{dt}{6}(k_1 + 2k_2 + 2k_3 + k_4)` into ``out``."""
+    """:func:`rk4_increment` of every element into ``out``."""
     for i in range(out.shape[0]):
-        out[i] = dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        out[i] = rk4_increment(dt, k1[i], k2[i], k3[i], k4[i])
 
 
 @njit(cache=True)
@@ -58,14 +64,17 @@ def _add(a, b, out) -> None:
 
 #: rows of the compiled RK4's workspace (vector-space arms, compiled environments): the stage
 #: configuration, the four stage velocities and three accelerations, the held and total torque,
-#: the environment's torque and its three parameter rows, and the two increments
+#: and the environment's torque and its three parameter rows
 RK4_ROWS = ("q_stage", "dq1", "dq2", "dq3", "dq4", "ddq1", "ddq2", "ddq3", "tau", "tau_ext",
-            "tau_total", "env_a", "env_b", "env_c", "q_step", "dq_step")
-(Q_STAGE, DQ1, DQ2, DQ3, DQ4, DDQ1, DDQ2, DDQ3, TAU, TAU_EXT, TAU_TOTAL, ENV_A, ENV_B, ENV_C,
- Q_STEP, DQ_STEP) = range(16)
+            "tau_total", "env_a", "env_b", "env_c")
+(Q_STAGE, DQ1, DQ2, DQ3, DQ4, DDQ1, DDQ2, DDQ3, TAU, TAU_EXT, TAU_TOTAL, ENV_A, ENV_B,
+ ENV_C) = range(14)
+#: per stage 2, 3, 4: (row keeping the previous stage's acceleration, previous velocity row,
+#: this stage's velocity row)
+STAGE_ROWS = ((DDQ1, DQ1, DQ2), (DDQ2, DQ2, DQ3), (DDQ3, DQ3, DQ4))
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _environment_into_total(t, q, W, kind) -> None:
     """τ_ext at (t, q) and the total torque τ + τ_ext held over the stage."""
     env_kernel_torque(kind, t, q, W[ENV_A], W[ENV_B], W[ENV_C], W[TAU_EXT])
@@ -83,10 +92,11 @@ def _rk4_begin(q, dq, tau, W, t, kind) -> None:
 
 
 @njit(cache=True)
-def _rk4_stage(q, dq, W, ddq_prev, c, t, kind, ddq_row, dq_prev_row, dq_row) -> None:
-    """Next stage: keep the previous stage's acceleration in ``ddq_row``, then
-    q_s = q + c dq_prev, dq_s = q̇ + c ddq_prev, and the total torque at (t, q_s).
+def _rk4_stage(q, dq, W, ddq_prev, c, stage, t, kind) -> None:
+    """Stage 2, 3 or 4: keep the previous stage's acceleration, then q_s = q + c dq_prev,
+    dq_s = q̇ + c ddq_prev, and the total torque at (t, q_s).
     """
+    ddq_row, dq_prev_row, dq_row = STAGE_ROWS[stage - 2]
     for i in range(dq.shape[0]):
         W[ddq_row, i] = ddq_prev[i]
         W[Q_STAGE, i] = q[i] + c * W[dq_prev_row, i]
@@ -97,12 +107,9 @@ def _rk4_stage(q, dq, W, ddq_prev, c, t, kind, ddq_row, dq_prev_row, dq_row) -> 
 @njit(cache=True)
 def _rk4_end(q, dq, W, ddq4, dt, kind, t_next, tau_ext_next) -> None:
     """Combine the stages, then τ_ext at the new state (the next control step's)."""
-    n = dq.shape[0]
-    rk4_combine(W[DQ1, :n], W[DQ2, :n], W[DQ3, :n], W[DQ4, :n], dt, W[Q_STEP, :n])
-    rk4_combine(W[DDQ1, :n], W[DDQ2, :n], W[DDQ3, :n], ddq4, dt, W[DQ_STEP, :n])
-    for i in range(n):
-        q[i] += W[Q_STEP, i]
-        dq[i] += W[DQ_STEP, i]
+    for i in range(dq.shape[0]):
+        q[i] += rk4_increment(dt, W[DQ1, i], W[DQ2, i], W[DQ3, i], W[DQ4, i])
+        dq[i] += rk4_increment(dt, W[DDQ1, i], W[DDQ2, i], W[DDQ3, i], ddq4[i])
     env_kernel_torque(kind, t_next, q, W[ENV_A], W[ENV_B], W[ENV_C], tau_ext_next)
 
 
@@ -182,11 +189,11 @@ class Plant:
         h2 = 0.5 * dt
         _rk4_begin(q, dq, tau, W, t, kind)
         ddq = aba(m, d, q, dq, tau_total)
-        _rk4_stage(q, dq, W, ddq, h2, t + h2, kind, DDQ1, DQ1, DQ2)
+        _rk4_stage(q, dq, W, ddq, h2, 2, t + h2, kind)
         ddq = aba(m, d, q_stage, dq2, tau_total)
-        _rk4_stage(q, dq, W, ddq, h2, t + h2, kind, DDQ2, DQ2, DQ3)
+        _rk4_stage(q, dq, W, ddq, h2, 3, t + h2, kind)
         ddq = aba(m, d, q_stage, dq3, tau_total)
-        _rk4_stage(q, dq, W, ddq, dt, t + dt, kind, DDQ3, DQ3, DQ4)
+        _rk4_stage(q, dq, W, ddq, dt, 4, t + dt, kind)
         ddq = aba(m, d, q_stage, dq4, tau_total)
         _rk4_end(q, dq, W, ddq, dt, kind, t_next, tau_ext_next)
 

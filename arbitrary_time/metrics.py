@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from .functions import settling_time_bound
 from .results import SimulationResult
 
 BANDS: dict[str, tuple[float, str]] = {
@@ -22,9 +21,6 @@ BANDS: dict[str, tuple[float, str]] = {
     "force_error": (1e-2, "N m"),
     "e_vir": (1e-3, "N m s"),
 }
-BOUND_NAMES = {"e1": "T_ec1 + T_ec2", "s_ec": "Lemma 1: T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2))",
-               "force_error": "T_o2", "e_vir": "T_o1 + T_o2"}
-PREDEFINED_BOUND_NAME = "T_c"
 SWITCH_WINDOW = 0.02  # [s] left out of the force claims after each contact switch
 ACTIVE_THRESHOLD = 1e-9  # [N m] |τ_ext,i| above which joint i counts as in contact
 MIN_SETTLED_SAMPLES = 5  # a final in-band run must last this many samples to count
@@ -55,29 +51,25 @@ def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
     return float(t[last + 1])
 
 
-def designed_bounds(result: Any) -> dict[str, float]:
-    """The settling-time bounds a run was designed to meet [s], from its metadata and data.
-
-    Keys present depend on the laws: ``s_o`` (T_o2), ``e_vir`` (T_o1 + T_o2), ``s_ec``
-    (Lemma 1 from ‖s_ec(0)‖), ``e1`` (T_ec1 + T_ec2) for the arbitrary-time blocks, ``s_ec`` (T_c)
-    for the predefined-time SMC.
+def declared_bounds(result: Any) -> dict[str, tuple[float, str]]:
+    """{quantity: (bound [s], how it is obtained)} declared by the run's observer and
+    controller (each block's ``designed_bounds``, looked up in its registry by name).
     """
-    meta = result.metadata
-    bounds: dict[str, float] = {}
-    obs = meta.get("observer", {})
-    if obs.get("name") == "arbitrary_time":
-        p = obs["params"]
-        bounds["s_o"] = float(p["T_o2"])
-        bounds["e_vir"] = float(p["T_o1"] + p["T_o2"])
-    ctrl = meta.get("controller", {})
-    p = ctrl.get("params", {})
-    if ctrl.get("name") == "arbitrary_time" and "s_ec" in result and len(result["s_ec"]):
-        s0 = float(np.linalg.norm(result["s_ec"][0]))
-        bounds["s_ec"] = settling_time_bound(s0, float(p["T_ec2"]), float(p["rho_ec2"]))
-        bounds["e1"] = float(p["T_ec1"] + p["T_ec2"])
-    elif ctrl.get("name") == "predefined_time":
-        bounds["s_ec"] = float(p["T_c"])
+    from .controllers import CONTROLLERS
+    from .observers import OBSERVERS
+
+    bounds: dict[str, tuple[float, str]] = {}
+    for kind, registry in (("observer", OBSERVERS), ("controller", CONTROLLERS)):
+        block = result.metadata.get(kind, {})
+        cls = registry.get(block.get("name"))
+        if cls is not None:
+            bounds.update(cls.designed_bounds(block.get("params", {}), result))
     return bounds
+
+
+def designed_bounds(result: Any) -> dict[str, float]:
+    """The settling-time bounds a run was designed to meet [s], by recorded quantity."""
+    return {k: v[0] for k, v in declared_bounds(result).items()}
 
 
 def error_norm(result: SimulationResult, quantity: str) -> np.ndarray:
@@ -111,12 +103,7 @@ def bound_for(result: SimulationResult, quantity: str) -> tuple[float | None, st
     have no finite-time bound for it, e.g. the momentum observer's force error).
     """
     key = "s_o" if quantity == "force_error" else quantity
-    bound = designed_bounds(result).get(key)
-    if bound is None:
-        return None, ""
-    if quantity == "s_ec" and result.metadata["controller"]["name"] == "predefined_time":
-        return bound, PREDEFINED_BOUND_NAME
-    return bound, BOUND_NAMES[quantity]
+    return declared_bounds(result).get(key, (None, ""))
 
 
 def measure(result: SimulationResult, quantity: str) -> dict[str, Any]:

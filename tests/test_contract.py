@@ -1,8 +1,9 @@
 """Contract tests over every registered block (dm_control suite_test style).
 
 A newly registered observer, controller, environment or reference is tested here without new
-code: shapes and finiteness over a short closed loop on three arms, a repr that names its
-parameters, range checks that raise ParameterError naming the parameter, and unknown keys
+code (the cases come from the registries, with every parameter choice and switch): shapes and
+finiteness over a short closed loop on three arms, a repr that names its parameters, range
+checks that raise ParameterError naming the parameter, and unknown keys
 that raise ConfigError listing the valid ones.
 """
 
@@ -22,20 +23,17 @@ from arbitrary_time.observers import OBSERVERS, RATE_SOURCES
 from arbitrary_time.references import REFERENCES
 from arbitrary_time.results import REQUIRED_KEYS
 from arbitrary_time.simulation import build_simulator, simulate
+from arbitrary_time.testing import block_cases, case_id
 
 ROBOTS = ["twolink", "panda", "twolink_continuous"]
 H = 1e-4  # [s]
 DURATION = 0.05  # [s] 500 control periods
 
-OBSERVER_CASES = [("arbitrary_time", {"rate_source": s}) for s in RATE_SOURCES] + [
-    ("arbitrary_time", {"per_joint_gain": True}), ("momentum", {}), ("none", {})]
-CONTROLLER_CASES = [(name, {}) for name in CONTROLLERS] + [("arbitrary_time", {"variant": "c1"})]
-ENVIRONMENT_CASES = [
-    ("none", {}), ("joint_spring", {}), ("joint_spring", {"ke": [5.0]}),
-    ("contact", {"kind": "plane", "offset": -0.01}), ("contact", {"kind": "spring"}),
-    ("torque", {}), ("torque", {"profile": "step", "t0": 0.01}),
-    ("torque", {"profile": "impulse", "t0": 0.01, "width": 0.02}),
-]
+# Every registered block with every parameter choice and switch, from the registries.
+OBSERVER_CASES = block_cases(OBSERVERS)
+CONTROLLER_CASES = block_cases(CONTROLLERS)
+ENVIRONMENT_CASES = [(name, {**ENVIRONMENTS[name].contract_params, **params})
+                     for name, params in block_cases(ENVIRONMENTS)]
 REFERENCE_NAMES = list(REFERENCES)
 
 # Numeric parameters allowed any finite value: signed positions, directions and torques.
@@ -46,7 +44,8 @@ def test_cases_cover_the_registries():
     assert {n for n, _ in OBSERVER_CASES} == set(OBSERVERS)
     assert {n for n, _ in CONTROLLER_CASES} == set(CONTROLLERS)
     assert {n for n, _ in ENVIRONMENT_CASES} == set(ENVIRONMENTS)
-    assert set(REFERENCE_NAMES) == set(REFERENCES)
+    assert {p.get("rate_source", "backward_difference") for n, p in OBSERVER_CASES
+            if n == "arbitrary_time"} == set(RATE_SOURCES)
 
 
 def write_csv(path, model, duration=0.1):
@@ -92,7 +91,7 @@ def run_short(model, **overrides):
 
 # --- short closed loops -------------------------------------------------------------------
 @pytest.mark.parametrize("robot", ROBOTS)
-@pytest.mark.parametrize("name,params", OBSERVER_CASES)
+@pytest.mark.parametrize("name,params", OBSERVER_CASES, ids=map(case_id, OBSERVER_CASES))
 def test_observer_closed_loop(request, robot, name, params):
     model = request.getfixturevalue(robot)
     sim, r = run_short(model, observer=name, observer_params=params)
@@ -104,7 +103,8 @@ def test_observer_closed_loop(request, robot, name, params):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-@pytest.mark.parametrize("name,params", CONTROLLER_CASES)
+@pytest.mark.parametrize("name,params", CONTROLLER_CASES,
+                         ids=map(case_id, CONTROLLER_CASES))
 def test_controller_closed_loop(request, robot, name, params):
     model = request.getfixturevalue(robot)
     sim, r = run_short(model, controller=name, controller_params=params)
@@ -118,7 +118,8 @@ def test_controller_closed_loop(request, robot, name, params):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-@pytest.mark.parametrize("name,params", ENVIRONMENT_CASES)
+@pytest.mark.parametrize("name,params", ENVIRONMENT_CASES,
+                         ids=map(case_id, ENVIRONMENT_CASES))
 def test_environment_closed_loop(request, robot, name, params):
     model = request.getfixturevalue(robot)
     # Start at home: the plane then sits 1 cm inside the tool, so the contact acts at t = 0.

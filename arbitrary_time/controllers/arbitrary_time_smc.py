@@ -11,6 +11,7 @@ singularity-avoiding :math:`\Phi_{e1}` and :math:`d\Phi_{e1}/dt = \Phi_{e1}'(e_1
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from ..functions import (
@@ -18,6 +19,7 @@ from ..functions import (
     phi_e1_reference,
     phi_into,
     phi_reference,
+    settling_time_bound,
     singularity_coefficients,
 )
 from ..layout import view
@@ -79,6 +81,17 @@ class ArbitraryTimeSMC(Controller):
     LAYOUT = LAYOUT
     CONSTANTS = CONSTANTS
     kernel = staticmethod(_at_step)
+
+    @classmethod
+    def designed_bounds(cls, params, result):
+        """s_ec by Lemma 1 from ‖s_ec(0)‖, e1 within T_ec1 + T_ec2 (paper-notes §9)."""
+        if "s_ec" not in result or not len(result["s_ec"]):
+            return {}
+        s0 = float(np.linalg.norm(result["s_ec"][0]))
+        return {"s_ec": (settling_time_bound(s0, float(params["T_ec2"]),
+                                             float(params["rho_ec2"])),
+                         "Lemma 1: T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2))"),
+                "e1": (float(params["T_ec1"]) + float(params["T_ec2"]), "T_ec1 + T_ec2")}
 
     def reset(self) -> None:
         super().reset()

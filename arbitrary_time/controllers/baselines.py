@@ -83,6 +83,11 @@ class PredefinedTimeSMC(Controller):
     CONSTANTS = PT_CONSTANTS
     kernel = staticmethod(_pt_step)
 
+    @classmethod
+    def designed_bounds(cls, params, result):
+        """The linear surface s_ec within T_c (paper-notes §10); e1 then decays at rate λ."""
+        return {"s_ec": (float(params["T_c"]), "T_c")}
+
     def signal_spec(self):
         return [("s_ec", self.nv, True), ("phi_pt_s_ec", self.nv, False)]
 

@@ -116,6 +116,12 @@ class ArbitraryTimeObserver(Observer):
         self._consts = pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
                                       filter_gain=-math.expm1(-self.h / prm.iota_o))
 
+    @classmethod
+    def designed_bounds(cls, params, result):
+        """s_o within T_o2 (Theorem 1), e_vir within T_o1 + T_o2."""
+        return {"s_o": (float(params["T_o2"]), "T_o2"),
+                "e_vir": (float(params["T_o1"]) + float(params["T_o2"]), "T_o1 + T_o2")}
+
     def signal_spec(self):
         n = self.nv
         k = n if self.params.per_joint_gain else 1
