@@ -116,7 +116,7 @@ def _rk4_end(q, dq, W, ddq4, dt, kind, t_next, tau_ext_next) -> None:
 class Plant:
     """The simulated arm in its environment, stepped in place.
 
-    ``single_step(t, q, v, tau, dt, t_next, tau_ext_next)`` is the one-step method chosen at
+    ``single_step(t, q, dq, tau, dt, t_next, tau_ext_next)`` is the one-step method chosen at
     construction (compiled RK4, generic RK4 or semi-implicit Euler).
 
     Args:
@@ -139,9 +139,9 @@ class Plant:
         self._d = model.model.createData()
         self._aba = model.aba  # Pinocchio's ABA, or CRBA and a solve for mimic joints
         nv = model.nv
-        self._vs = [np.zeros(nv) for _ in range(3)]
-        self._dq = np.zeros(nv)
-        self._dv = np.zeros(nv)
+        self._dqs = [np.zeros(nv) for _ in range(3)]
+        self._q_step = np.zeros(nv)
+        self._dq_step = np.zeros(nv)
         self._tau_ext = np.zeros(nv)
         self._tau_total = np.zeros(nv)
         self._scratch = np.zeros(nv)
@@ -163,15 +163,15 @@ class Plant:
         else:
             self.single_step = self._rk4
 
-    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def acceleration(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
-        self.environment.torque(t, q, v, self._tau_ext)
+        self.environment.torque(t, q, dq, self._tau_ext)
         _add(tau, self._tau_ext, self._tau_total)
-        return self._aba(self._m, self._d, q, v, self._tau_total)
+        return self._aba(self._m, self._d, q, dq, self._tau_total)
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int,
+    def step(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, n: int,
              t_next: float | None = None, tau_ext_next: np.ndarray | None = None) -> None:
-        """Advance (q, v) in place by n plant steps with τ held.
+        """Advance (q, dq) in place by n plant steps with τ held.
 
         When :attr:`provides_tau_ext` is true and ``tau_ext_next`` is given, it receives the
         environment torque at the new state and time ``t_next`` (default ``t + n dt``).
@@ -180,7 +180,7 @@ class Plant:
         out = self._scratch if tau_ext_next is None else tau_ext_next
         t_end = t + n * dt if t_next is None else t_next
         for i in range(n):
-            self.single_step(t + i * dt, q, v, tau, dt, t_end, out)
+            self.single_step(t + i * dt, q, dq, tau, dt, t_end, out)
 
     def _rk4_compiled(self, t, q, dq, tau, dt, t_next, tau_ext_next) -> None:
         """RK4 for vector-space arms in compiled environments: 5 kernel calls and 4 ABA."""
@@ -197,24 +197,24 @@ class Plant:
         ddq = aba(m, d, q_stage, dq4, tau_total)
         _rk4_end(q, dq, W, ddq, dt, kind, t_next, tau_ext_next)
 
-    def _euler(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
-        a = self.acceleration(t, q, v, tau)
-        v += dt * a
-        q[:] = pin.integrate(self._m, q, dt * v)
+    def _euler(self, t, q, dq, tau, dt, t_next=None, tau_ext_next=None) -> None:
+        a = self.acceleration(t, q, dq, tau)
+        dq += dt * a
+        q[:] = pin.integrate(self._m, q, dt * dq)
 
-    def _rk4(self, t, q, v, tau, dt, t_next=None, tau_ext_next=None) -> None:
+    def _rk4(self, t, q, dq, tau, dt, t_next=None, tau_ext_next=None) -> None:
         """RK4 on the manifold (q ⊕ δ by Pinocchio), the environment evaluated in Python."""
         acc, m = self.acceleration, self._m
-        v2, v3, v4 = self._vs
+        dq2, dq3, dq4 = self._dqs
         h2 = 0.5 * dt
-        a1 = acc(t, q, v, tau)
-        v2[:] = v + h2 * a1
-        a2 = acc(t + h2, pin.integrate(m, q, h2 * v), v2, tau)
-        v3[:] = v + h2 * a2
-        a3 = acc(t + h2, pin.integrate(m, q, h2 * v2), v3, tau)
-        v4[:] = v + dt * a3
-        a4 = acc(t + dt, pin.integrate(m, q, dt * v3), v4, tau)
-        rk4_combine(v, v2, v3, v4, dt, self._dq)
-        rk4_combine(a1, a2, a3, a4, dt, self._dv)
-        q[:] = pin.integrate(m, q, self._dq)
-        _add(v, self._dv, v)
+        ddq1 = acc(t, q, dq, tau)
+        dq2[:] = dq + h2 * ddq1
+        ddq2 = acc(t + h2, pin.integrate(m, q, h2 * dq), dq2, tau)
+        dq3[:] = dq + h2 * ddq2
+        ddq3 = acc(t + h2, pin.integrate(m, q, h2 * dq2), dq3, tau)
+        dq4[:] = dq + dt * ddq3
+        ddq4 = acc(t + dt, pin.integrate(m, q, dt * dq3), dq4, tau)
+        rk4_combine(dq, dq2, dq3, dq4, dt, self._q_step)
+        rk4_combine(ddq1, ddq2, ddq3, ddq4, dt, self._dq_step)
+        q[:] = pin.integrate(m, q, self._q_step)
+        _add(dq, self._dq_step, dq)

@@ -36,14 +36,14 @@ class DynamicsTerms(NamedTuple):
 
     Attributes:
         q: configuration, shape (nq,) [rad or m].
-        v: joint velocity, shape (nv,) [rad/s or m/s].
+        dq: joint velocity, shape (nv,) [rad/s or m/s].
         M: joint-space inertia matrix, symmetric, shape (nv, nv) [kg m^2].
         C: Coriolis matrix with :math:`\dot M = C + C^T`, shape (nv, nv) [kg m^2/s].
         G: generalized gravity, shape (nv,) [N m].
     """
 
     q: Array
-    v: Array
+    dq: Array
     M: Array
     C: Array
     G: Array
@@ -51,7 +51,7 @@ class DynamicsTerms(NamedTuple):
     @property
     def p(self) -> Array:
         r"""Generalized momentum :math:`p = M \dot q`, shape (nv,) [kg m^2/s]."""
-        return self.M @ self.v
+        return self.M @ self.dq
 
 
 class RobotModel:
@@ -209,28 +209,28 @@ class RobotModel:
         return q
 
     # --- dynamics ---------------------------------------------------------------------
-    def terms(self, q: Array, v: Array) -> DynamicsTerms:
-        """M, C, G at (q, v) as read-only copies (safe to keep)."""
+    def terms(self, q: Array, dq: Array) -> DynamicsTerms:
+        """M, C, G at (q, q̇) as read-only copies (safe to keep)."""
         q = np.array(q, dtype=float)
-        v = np.array(v, dtype=float)
-        self._check_shapes(q, v)
-        M, C, G = self.compute_mcg(q, v)
-        for a in (q, v, M, C, G):
+        dq = np.array(dq, dtype=float)
+        self._check_shapes(q, dq)
+        M, C, G = self.compute_mcg(q, dq)
+        for a in (q, dq, M, C, G):
             a.setflags(write=False)
-        return DynamicsTerms(q, v, M, C, G)
+        return DynamicsTerms(q, dq, M, C, G)
 
-    def compute_mcg(self, q: Array, v: Array) -> tuple[Array, Array, Array]:
+    def compute_mcg(self, q: Array, dq: Array) -> tuple[Array, Array, Array]:
         """M (symmetric), C and G as fresh arrays; no input checks (the simulator's hot path)."""
         m, d = self.model, self.data
-        return pin.crba(m, d, q), self.coriolis(m, d, q, v), pin.computeGeneralizedGravity(m, d, q)
+        return pin.crba(m, d, q), self.coriolis(m, d, q, dq), pin.computeGeneralizedGravity(m, d, q)
 
-    def forward_dynamics(self, q: Array, v: Array, tau: Array) -> Array:
+    def forward_dynamics(self, q: Array, dq: Array, tau: Array) -> Array:
         r""":math:`\ddot q = M^{-1}(\tau - C\dot q - G)` by ABA [rad/s^2]."""
-        return self.aba(self.model, self.data, q, v, tau)
+        return self.aba(self.model, self.data, q, dq, tau)
 
-    def inverse_dynamics(self, q: Array, v: Array, a: Array) -> Array:
+    def inverse_dynamics(self, q: Array, dq: Array, a: Array) -> Array:
         r""":math:`\tau = M\ddot q + C\dot q + G` by the recursive Newton-Euler algorithm [N m]."""
-        return pin.rnea(self.model, self.data, q, v, a)
+        return pin.rnea(self.model, self.data, q, dq, a)
 
     def frame_id(self, name: str) -> int:
         """Index of a frame by name.
@@ -299,11 +299,11 @@ class RobotModel:
         """The URDF text the geometry is built from (None for a Pinocchio model)."""
         return self._geometry_text
 
-    def _check_shapes(self, q: Array, v: Array) -> None:
-        if q.shape != (self.nq,) or v.shape != (self.nv,):
+    def _check_shapes(self, q: Array, dq: Array) -> None:
+        if q.shape != (self.nq,) or dq.shape != (self.nv,):
             raise ModelLoadError(
-                f"expected q of shape ({self.nq},) and v of shape ({self.nv},), "
-                f"got {q.shape} and {v.shape}", self.name)
+                f"expected q of shape ({self.nq},) and dq of shape ({self.nv},), "
+                f"got {q.shape} and {dq.shape}", self.name)
 
     def __repr__(self) -> str:
         return (f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}, "

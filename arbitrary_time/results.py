@@ -47,7 +47,11 @@ STATUSES = ("completed", "diverged", "interrupted")
 REQUIRED_KEYS = ("t", "q", "dq", "q_d", "q_r", "dq_r", "tau", "tau_ext", "tau_ext_hat")
 
 SCHEMA = "arbitrary-time/result"
-SCHEMA_VERSION = 1
+#: 2: one name per quantity in the configuration (computed-torque PD's velocity gain is ``kv``,
+#: it was ``kd``, the admittance stiffness's name); the recorded arrays are unchanged, so
+#: version 1 recordings still load (their ``config`` keeps the old key).
+SCHEMA_VERSION = 2
+READABLE_SCHEMA_VERSIONS = (1, 2)
 RESULT_FILE = "result.npz"
 METADATA_FILE = "metadata.json"
 
@@ -363,9 +367,12 @@ def _parse_metadata(raw: bytes, where: str) -> dict[str, Any]:
     if document["schema"] != SCHEMA:
         raise CorruptResultError(f"schema {document['schema']!r} is not {SCHEMA!r}", where)
     version = document["schema_version"]
-    if type(version) is not int or version != SCHEMA_VERSION:
+    if type(version) is not int or version not in READABLE_SCHEMA_VERSIONS:
+        newer = type(version) is int and version > SCHEMA_VERSION
         raise CorruptResultError(
-            f"unsupported schema_version {version!r}; this version reads {SCHEMA_VERSION}", where)
+            f"unsupported schema_version {version!r}"
+            + (" (written by a newer arbitrary-time)" if newer else "")
+            + f"; this version reads {', '.join(map(str, READABLE_SCHEMA_VERSIONS))}", where)
     if not isinstance(document["status"], str) or document["status"] not in STATUSES:
         raise CorruptResultError(f"status {document['status']!r} is not one of {STATUSES}", where)
     checksum = document["result_sha256"]

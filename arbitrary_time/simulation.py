@@ -158,12 +158,12 @@ class Simulator:
         saturated = 0
         compute_mcg = model.compute_mcg  # the M, C, G that `atc-sim check` validates
         stride = max(1, self.n_steps // 200)
-        tau_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
+        tau_ext_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
         obs_step, adm_step, ctrl_step, env_torque = obs.step, adm.step, ctrl.step, env.torque
         plant_single, dt = plant.single_step, plant.dt
         env_each_step = not plant.provides_tau_ext
-        tau_true = tau_ext if oracle else None
+        oracle_tau_ext = tau_ext if oracle else None  # only the oracle ablation reads it
         rec = 0
         k = 0
         wall = _time.perf_counter()
@@ -181,12 +181,12 @@ class Simulator:
                 if faulty:
                     injector.after_environment(k)
                 if k:
-                    obs_step(q_meas, dq_meas, tau, M, C, G, tau_true)
+                    obs_step(q_meas, dq_meas, tau, M, C, G, oracle_tau_ext)
                 j = k % REFERENCE_CHUNK
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
                     q_d, dq_d, ddq_d = self.reference.sample(t_all[k:k + REFERENCE_CHUNK])
-                adm_step(q_d[j], dq_d[j], ddq_d[j], tau_hat)
-                ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_hat, M, C, G)
+                adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
+                ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
                 if limit is not None and _saturate(tau, limit):
                     saturated += 1
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)

@@ -270,7 +270,7 @@ def test_diverged_run_saves_partial_result(tmp_path, capsys):
     code, _, err = run_cli(["--robot", "twolink", "--quiet", "--duration", "0.2",
                             "--record-every", "1", "--observer", "none",
                             "--controller", "computed_torque", "--controller-param",
-                            "kp=1e9", "--controller-param", "kd=0", "--out",
+                            "kp=1e9", "--controller-param", "kv=0", "--out",
                             str(out_dir)], capsys)
     assert code == EXIT_DIVERGED, err
     assert_one_line_error(err)

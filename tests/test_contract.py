@@ -243,7 +243,7 @@ def test_bad_parameter_values_raise_parameter_error(twolink, tmp_path):
     (lambda m, p: CONTROLLERS["predefined_time"](m, H, p), "eta", 1.0),
     (lambda m, p: CONTROLLERS["predefined_time"](m, H, p), "lam", -5.0),
     (lambda m, p: CONTROLLERS["computed_torque"](m, H, p), "kp", -1.0),
-    (lambda m, p: CONTROLLERS["computed_torque"](m, H, p), "kd", -1.0),
+    (lambda m, p: CONTROLLERS["computed_torque"](m, H, p), "kv", -1.0),
     (lambda m, p: ENVIRONMENTS["joint_spring"](m, p), "ke", [-10.0]),
     (lambda m, p: ENVIRONMENTS["contact"](m, p), "stiffness", -1.0),
     (lambda m, p: AdmittanceModel(m, H, p), "Md", [0.0]),

@@ -168,7 +168,7 @@ def test_predefined_time_smc_paper_setting_within_tc():
 
 
 def test_computed_torque_pd_exponential_closed_form():
-    """Computed-torque PD with kp = 100, kd = 20: e'' + 20 e' + 100 e = 0 per joint, so
+    """Computed-torque PD with kp = 100, kv = 20: e'' + 20 e' + 100 e = 0 per joint, so
     e(t) = (e0 + (e0' + 10 e0) t) exp(-10 t). Tolerance 5e-4 |e0| (measured 1.6e-4 |e0|: the
     O(h) hold error).
     """

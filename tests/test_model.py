@@ -262,7 +262,7 @@ def test_terms_are_read_only_copies(panda: RobotModel, rng: np.random.Generator)
         with pytest.raises(ValueError):
             array[0] = 1.0
     # p is M v by definition; the same product, so exact.
-    np.testing.assert_array_equal(terms.p, terms.M @ terms.v)
+    np.testing.assert_array_equal(terms.p, terms.M @ terms.dq)
 
 
 def test_dynamics_terms_are_immutable(twolink: RobotModel) -> None:

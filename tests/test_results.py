@@ -221,7 +221,7 @@ def test_file_format(saved: Path) -> None:
     assert text == json.dumps(document, indent=2, sort_keys=True) + "\n"
     payload = (saved / RESULT_FILE).read_bytes()
     assert document["result_sha256"] == hashlib.sha256(payload).hexdigest()
-    assert (document["schema"], document["schema_version"]) == ("arbitrary-time/result", 1)
+    assert (document["schema"], document["schema_version"]) == ("arbitrary-time/result", 2)
     assert document["status"] == "completed"
     assert document["arrays"]["q"] == {"shape": [N, 2], "dtype": "float64"}
     assert document["arrays"]["settling_time"] == {"shape": [], "dtype": "float64"}
@@ -347,7 +347,7 @@ def _field_variants(document: dict[str, Any], npz: bytes) -> Iterator[Variant]:
     """metadata.json with a reserved field removed or given a wrong value."""
     bad_values = {
         "schema": ["arbitrary-time/other", None, 1],
-        "schema_version": [0, 2, "1", 1.0, True, None],
+        "schema_version": [0, 3, "1", 1.0, True, None],
         "status": ["done", "", "Completed", None, 3, ["completed"]],
         "result_sha256": [document["result_sha256"].upper(), document["result_sha256"][:-1],
                           "0" * 64, 123, None],
@@ -612,3 +612,16 @@ def test_load_file_system_errors(tmp_path: Path, saved: Path,
     with pytest.raises(ResultIOError, match=os.strerror(errno.EIO)) as info:
         SimulationResult.load(saved)
     assert str(saved / METADATA_FILE) in str(info.value)
+
+
+def test_version_1_recordings_still_load_and_newer_ones_are_refused(saved: Path) -> None:
+    """Schema 2 renamed a configuration key only; the arrays of a version 1 file are read as
+    they are. A version this code does not know is refused, saying it is newer.
+    """
+    document = json.loads((saved / METADATA_FILE).read_text())
+    (saved / METADATA_FILE).write_text(json.dumps({**document, "schema_version": 1}))
+    old = SimulationResult.load(saved)
+    assert set(old.keys()) >= set(REQUIRED_KEYS)
+    (saved / METADATA_FILE).write_text(json.dumps({**document, "schema_version": 3}))
+    with pytest.raises(CorruptResultError, match="newer"):
+        SimulationResult.load(saved)

@@ -2,7 +2,7 @@ r"""Baseline tracking laws with the same interface as Eq. (15).
 
 * Predefined-time SMC of [13] (paper-notes §10): :math:`s = e_2 + \lambda e_1`,
   :math:`a = \ddot q_r - \lambda e_2 - \Phi_{pt}(s)`.
-* Computed-torque PD: :math:`a = \ddot q_r - K_d e_2 - K_p e_1`.
+* Computed-torque PD: :math:`a = \ddot q_r - k_v e_2 - k_p e_1`.
 
 Both apply :math:`\tau = C\dot q + G - \hat\tau_{ext} + M a`.
 """
@@ -31,8 +31,8 @@ PT_LAYOUT = BASE_LAYOUT + ("s_ec", "phi_pt_s_ec")
 S_EC, PHI_PT_S_EC = range(len(BASE_LAYOUT), 6)
 PT_CONSTANTS = ("lam", "T_c", "eta")
 LAM, T_C, ETA = range(3)
-PD_CONSTANTS = ("kp", "kd")
-KP, KD = range(2)
+PD_CONSTANTS = ("kp", "kv")
+KP, KV = range(2)
 
 
 @njit(cache=True)
@@ -56,7 +56,7 @@ def _pd_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given
         view(data, b, ACC)
     tracking_errors(q, dq, q_r, dq_r, e1, e2, e1_given)
     for i in range(e1.shape[0]):
-        acc[i] = ddq_r[i] - c[KD] * e2[i] - c[KP] * e1[i]
+        acc[i] = ddq_r[i] - c[KV] * e2[i] - c[KP] * e1[i]
     inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
 
 
@@ -109,7 +109,7 @@ class ComputedTorquePDParams(Params):
 
     owner = "controller.computed_torque"
     kp: float = param(100.0, "nonneg", "1/s^2", "position gain")
-    kd: float = param(20.0, "nonneg", "1/s", "velocity gain")
+    kv: float = param(20.0, "nonneg", "1/s", "velocity gain (kv, not the admittance Kd)")
 
 
 class ComputedTorquePD(Controller):
@@ -122,10 +122,10 @@ class ComputedTorquePD(Controller):
     kernel = staticmethod(_pd_step)
 
     def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
-        """τ = C q̇ + G − τ̂ext + M (q̈_r − kd e2 − kp e1)."""
+        """τ = C q̇ + G − τ̂ext + M (q̈_r − kv e2 − kp e1)."""
         s, prm = self.signals, self.params
         e1, e2 = reference_errors(self.model, q, dq, q_r, dq_r)
-        acc = ddq_r - prm.kd * e2 - prm.kp * e1
+        acc = ddq_r - prm.kv * e2 - prm.kp * e1
         for name, value in (("e1", e1), ("e2", e2), ("acc", acc),
                             ("tau", reference_torque(M, C, G, dq, acc, tau_ext_hat))):
             s[name][:] = value

@@ -60,7 +60,7 @@ SOURCE_ORACLE = 2
 
 
 @njit(cache=True)
-def source_residual(mode, p, w_prev, tau_prev, tau_true, state, h, L, out) -> None:
+def source_residual(mode, p, w_prev, tau_prev, tau_ext, state, h, L, out) -> None:
     """τ_raw of the selected source (see the classes below) into ``out``."""
     n = p.shape[0]
     if mode == SOURCE_BACKWARD_DIFFERENCE:
@@ -69,7 +69,7 @@ def source_residual(mode, p, w_prev, tau_prev, tau_true, state, h, L, out) -> No
         _levant_step(p, w_prev, tau_prev, h, L, state[:n], state[n:2 * n], state[2 * n:], out)
     else:
         for i in range(n):
-            out[i] = tau_true[i]
+            out[i] = tau_ext[i]
 
 
 class MomentumRateSource(abc.ABC):

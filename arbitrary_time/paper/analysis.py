@@ -65,7 +65,7 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
     pt = outputs["predefined_time"].result()
     cfg = SimulationConfig.from_mapping(outputs["base"].metadata["config"])
     ke = ENVIRONMENTS[cfg.environment].Params.from_mapping(cfg.environment_params).ke[0]
-    kd = AdmittanceParams.from_mapping(cfg.admittance_params).Kd[0]
+    Kd = AdmittanceParams.from_mapping(cfg.admittance_params).Kd[0]
     tec = base.metadata["controller"]["params"]["T_ec1"]
     out = [
         C.settling_claim("fig2.force_error", "Fig. 2", "force estimate converges within T_o2",
@@ -74,7 +74,7 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
                          "base", base, "e_vir"),
         C.flattening_claim("fig2.q1r_flattened", "Fig. 2",
                            "admittance lowers q1r's positive peak by ≈ ke/(Kd + ke)", base,
-                           ke, kd),
+                           ke, Kd),
         C.settling_claim(f"fig3.s_ec[Tec={tec:g}]", "Fig. 3", "s_ec within its Lemma-1 bound",
                          "base", base, "s_ec"),
         C.settling_claim(f"fig3.e1[Tec={tec:g}]", "Fig. 3", "e1 within T_ec1 + T_ec2", "base",

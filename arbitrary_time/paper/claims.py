@@ -84,7 +84,7 @@ def faster_claim(claim_id: str, section: str, text: str, ours: SimulationResult,
 
 
 def flattening_claim(claim_id: str, section: str, text: str, result: SimulationResult,
-                     ke: float, kd: float) -> dict[str, Any]:
+                     ke: float, Kd: float) -> dict[str, Any]:
     """Fig. 2(d): the admittance lowers q1r's positive peak by about ke / (Kd + ke).
 
     Quasi-statically, K_d (q_r − q_d) = −k_e q on q > 0 with q ≈ q_r gives
@@ -92,7 +92,7 @@ def flattening_claim(claim_id: str, section: str, text: str, result: SimulationR
     """
     q_d, q_r = result["q_d"][:, 0], result["q_r"][:, 0]
     reduction = 1.0 - float(np.max(q_r)) / float(np.max(q_d))
-    predicted = ke / (kd + ke)
+    predicted = ke / (Kd + ke)
     ok = abs(reduction - predicted) <= FLATTENING_TOLERANCE * predicted
     return {"id": claim_id, "section": section, "text": text, "kind": "flattening",
             "measured": reduction, "predicted": predicted, "tolerance": FLATTENING_TOLERANCE,
