@@ -64,6 +64,16 @@ class Environment(Block, abc.ABC):
     def torque(self, t: float, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> None:
         """Write the external joint torque at (t, q, q̇) into ``out`` [N m]."""
 
+    def reference_torque(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """The torque in plain numpy, as the model is written (the compiled kernel's twin).
+
+        Required of environments with a compiled ``kernel``; the others' :meth:`torque` is
+        plain numpy already, so this default calls it.
+        """
+        out = np.zeros(self.nv)
+        self.torque(t, q, dq, out)
+        return out
+
 
 class NoContactParams(Params):
     """Free motion has no parameters."""
@@ -85,6 +95,9 @@ class NoContact(Environment):
 
     def torque(self, t, q, dq, out) -> None:
         out[:] = 0.0
+
+    def reference_torque(self, t, q, dq):
+        return np.zeros(self.nv)
 
 
 class JointSpringParams(Params):
@@ -132,6 +145,11 @@ class JointSpring(Environment):
         else:
             d = pin.difference(self.model.model, self.qe, q)
             np.multiply(self.ke, np.maximum(d, 0.0), out=out)
+
+    def reference_torque(self, t, q, dq):
+        """τ_ext,i = ±ke (q_i − qe,i) where q_i ≥ qe,i, else 0 (paper-notes §4)."""
+        d = pin.difference(self.model.model, self.qe, q)
+        return np.where(d >= 0.0, self.ke * d, 0.0)
 
 
 class ContactParams(Params):
@@ -229,6 +247,12 @@ class PrescribedTorque(Environment):
 
     def torque(self, t, q, dq, out) -> None:
         env_kernel_torque(ENV_PRESCRIBED, t, q, self.value, self.value, self._timing, out)
+
+    def reference_torque(self, t, q, dq):
+        p = self.params
+        on = {"constant": True, "step": t >= p.t0,
+              "impulse": p.t0 <= t < p.t0 + p.width}[p.profile]
+        return self.value.copy() if on else np.zeros(self.nv)
 
 
 ENVIRONMENTS: dict[str, type[Environment]] = {

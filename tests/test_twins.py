@@ -20,6 +20,7 @@ import pytest
 
 from arbitrary_time.controllers import CONTROLLERS, AdmittanceModel
 from arbitrary_time.controllers.base import Controller
+from arbitrary_time.environments import ENVIRONMENTS
 from arbitrary_time.layout import check_constants
 from arbitrary_time.observers import OBSERVERS
 from arbitrary_time.testing import block_cases, case_id
@@ -106,6 +107,24 @@ def test_admittance_kernel_matches_its_twin(enabled, robot, request):
         block.step(q_d, dq_d, ddq_d, tau_ext_hat)
         twin.reference_step(q_d, dq_d, ddq_d, tau_ext_hat)
         assert_twin(block, twin, k)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("case", block_cases(ENVIRONMENTS), ids=case_id)
+def test_environment_torque_matches_its_twin(case, robot, request):
+    """Compiled environments (the plant's RK4 evaluates them inside its stages) against their
+    numpy form; the others' torque is numpy already. Times cross a step or impulse edge.
+    """
+    model = request.getfixturevalue(robot)
+    name, params = case
+    env = ENVIRONMENTS[name](model, {**ENVIRONMENTS[name].contract_params, **params})
+    out = np.zeros(model.nv)
+    for k in range(STEPS):
+        q, dq, _, _, _ = trajectory(model, 40 * k)
+        t = 0.02 * k / STEPS
+        env.torque(t, q, dq, out)
+        np.testing.assert_allclose(env.reference_torque(t, q, dq), out, rtol=REL,
+                                   atol=REL * max(1.0, float(np.max(np.abs(out)))))
 
 
 LAYOUT_BLOCKS = [*OBSERVERS.values(), *CONTROLLERS.values(), AdmittanceModel]
