@@ -362,6 +362,13 @@ def _replay_extras(result, model) -> dict[str, Any]:
                                       frame or model.default_ee_frame())
         extras["forces"] = {"true": (points, result["f_ext"]),
                             "estimated": (points, np.asarray(hat))}
+    config = result.metadata.get("config", {})
+    if config.get("environment") == "contact":
+        from .environments import EndEffectorContact
+
+        env = EndEffectorContact(model, config.get("environment_params", {}))
+        if env.params.kind == "plane":
+            extras["plane"] = (env.point, env.normal)
     return extras
 
 

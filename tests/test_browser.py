@@ -3,14 +3,20 @@
 Chromium runs with WebGL on SwiftShader and all networking sent to a dead proxy
 (127.0.0.1:9), so a page that fetched anything from the network would lose it; loopback stays
 direct, which the live viewer needs. Each check compares screenshots: the arm's orange link
-must be drawn (an empty scene has none), and two moments of the animation must differ.
+must be drawn (an empty scene has none), and two moments of the animation must differ. Every
+page's console is read from chromium's log: any message that is not one of the informational
+lines in ``BENIGN_CONSOLE`` fails the test (the tests that force a failure allow exactly its
+messages). Pybullet's arms are drawn from the vendored corpus, whose meshes are absent, so
+their substitute shapes are drawn and named; example-robot-data's meshes still draw.
 Needs ``apt-get install -y chromium``; skipped when /usr/bin/chromium is missing.
 """
 
 from __future__ import annotations
 
+import html
 import subprocess
 import threading
+import warnings
 from pathlib import Path
 
 import matplotlib.image
@@ -18,6 +24,7 @@ import numpy as np
 import pytest
 
 from arbitrary_time import load_robot
+from arbitrary_time.exceptions import MeshFallbackWarning
 from arbitrary_time.visualization import LiveViewer, write_html
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -55,14 +62,50 @@ EMPTY_URDF = """<?xml version="1.0"?>
 def screenshot(target: str, out: Path, budget_ms: int) -> np.ndarray:
     """RGB pixels (600, 800, 3) in [0, 1] of ``target`` after ``budget_ms`` of virtual time.
 
-    The PNG is kept at ``out``.
+    The PNG is kept at ``out``. Fails if the page wrote anything to its console other than the
+    informational lines in ``BENIGN_CONSOLE``.
     """
+    img, lines = console_lines(target, out, budget_ms)
+    assert unexpected(lines) == [], "console messages:\n" + "\n".join(lines)
+    return img
+
+
+BENIGN_CONSOLE = ("GPU stall due to ReadPixels", "THREE.ColladaLoader: File version",
+                  "Automatic fallback to software WebGL")
+"""Console lines that are information, not errors (every other console line fails a test)."""
+
+THIRDPARTY = Path(__file__).parent / "urdf_thirdparty" / "pybullet"
+
+
+def console_lines(target: str, out: Path, budget_ms: int) -> tuple[np.ndarray, list[str]]:
+    """Pixels as :func:`screenshot`, and the page's console messages (chromium's log)."""
     profile = out.with_suffix(".profile")
-    run = subprocess.run([str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}",
-                          f"--screenshot={out}", f"--virtual-time-budget={budget_ms}", target],
+    run = subprocess.run([str(CHROMIUM), *FLAGS, "--enable-logging=stderr", "--v=0",
+                          f"--user-data-dir={profile}", f"--screenshot={out}",
+                          f"--virtual-time-budget={budget_ms}", target],
                          capture_output=True, text=True, timeout=LAUNCH_TIMEOUT, check=False)
     assert out.is_file(), f"chromium wrote no screenshot:\n{run.stderr[-2000:]}"
-    return matplotlib.image.imread(out)[..., :3]
+    lines = [ln for ln in run.stderr.splitlines() if ":CONSOLE" in ln]
+    return matplotlib.image.imread(out)[..., :3], lines
+
+
+def unexpected(lines: list[str], allowed: tuple[str, ...] = ()) -> list[str]:
+    """Console lines that are neither benign nor explicitly allowed."""
+    return [ln for ln in lines if not any(b in ln for b in BENIGN_CONSOLE + allowed)]
+
+
+def page_dom(target: str, out: Path, budget_ms: int) -> str:
+    """The page's DOM after ``budget_ms`` of virtual time."""
+    run = subprocess.run([str(CHROMIUM), *FLAGS, f"--user-data-dir={out}", "--dump-dom",
+                          f"--virtual-time-budget={budget_ms}", target],
+                         capture_output=True, text=True, timeout=LAUNCH_TIMEOUT, check=False)
+    return run.stdout
+
+
+def light_pixels(img: np.ndarray) -> int:
+    """Nearly white or light grey pixels (the arm's URDF colours; the background is blue)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return int(np.count_nonzero((r > 0.6) & (g > 0.6) & (np.abs(r - b) < 0.15)))
 
 
 def orange_pixels(img: np.ndarray) -> int:
@@ -98,7 +141,8 @@ def test_html_export_draws_the_arm_and_animates_offline(tmp_path):
 def test_live_viewer_draws_the_arm_and_moves(tmp_path):
     model = load_robot("twolink")
     t = np.linspace(0.0, 60.0, 6001)
-    q = model.home() + np.c_[0.5 * t, 0.0 * t]  # keeps turning: no two moments look alike
+    q = model.home() + np.c_[0.025 * t, 0.02 * t]  # keeps moving (a quarter turn in 60 s): no
+    # two moments look alike, and the camera, which frames the whole motion, stays close
     viewer = LiveViewer(model)
     url = viewer.start()
     player = threading.Thread(target=viewer.play, args=(t, q), daemon=True)
@@ -117,3 +161,92 @@ def test_live_viewer_draws_the_arm_and_moves(tmp_path):
 def _write(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
+
+
+# --- robustness: console errors, substitute meshes, third-party corpus, real meshes -----------
+@pytest.mark.parametrize("name, files", [("franka_panda/panda.urdf", 10),
+                                         ("kuka_iiwa/model.urdf", 8),
+                                         ("xarm/xarm6_with_gripper.urdf", 14)])
+def test_pybullet_arms_draw_with_substitute_shapes_and_name_them(tmp_path, name, files):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = load_robot(THIRDPARTY / name)
+        t = np.linspace(0.0, 1.0, 101)
+        q = model.home() + 0.3 * np.sin(np.pi * t)[:, None] * np.ones(model.nq)
+        page = write_html(tmp_path / "arm.html", model, t, q)
+    substitutes = [str(w.message) for w in caught if issubclass(w.category, MeshFallbackWarning)]
+    assert len(substitutes) == files  # every visual mesh file is missing: none is vendored
+    img = screenshot(page.as_uri(), tmp_path / "arm.png", 1500)
+    assert light_pixels(img) > MIN_ARM_PIXELS / 3  # the substitute boxes are drawn
+    dom = page_dom(page.as_uri(), tmp_path / "dom", 800)
+    for note in substitutes:
+        assert html.escape(note, quote=False) in dom
+
+
+MIXED_UV_OBJ = """o with_uv
+v 0 0 0
+v 0.3 0 0
+v 0 0.3 0
+vt 0 0
+vt 1 0
+vt 0 1
+f 1/1 2/2 3/3
+o without_uv
+v 0 0 0.3
+v 0.3 0 0.3
+v 0 0.3 0.3
+f 4 5 6
+f 1 2 5
+f 1 5 4
+"""  # two groups, one with texture coordinates: three.js's OBJ loader fails to merge them
+
+
+def test_obj_meshes_that_threejs_cannot_merge_still_draw(tmp_path):
+    (tmp_path / "mixed.obj").write_text(MIXED_UV_OBJ)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(EMPTY_URDF.replace(
+        '<link name="tool"/>',
+        '<link name="tool"><visual><geometry><mesh filename="mixed.obj" scale="3 3 3"/>'
+        '</geometry><material name="w"><color rgba="1 1 1 1"/></material></visual></link>'))
+    model = load_robot(urdf)
+    t = np.linspace(0.0, 1.0, 11)
+    page = write_html(tmp_path / "obj.html", model, t, np.zeros((11, 1)))
+    img = screenshot(page.as_uri(), tmp_path / "obj.png", 800)
+    assert light_pixels(img) > MIN_ARM_PIXELS
+
+
+def test_a_mesh_the_viewer_cannot_draw_is_replaced_and_named(tmp_path):
+    """The failure seen on pybullet's Panda, forced: an OBJ sent to three.js's own loader."""
+    import meshcat.geometry as mg
+
+    from arbitrary_time.visualization.html import render_html
+    from arbitrary_time.visualization.scene import RobotScene, lowered_mesh
+
+    (tmp_path / "mixed.obj").write_text(MIXED_UV_OBJ)
+    scene = RobotScene(load_robot("twolink"))
+    commands = scene.object_commands()
+    broken = lowered_mesh(mg.ObjMeshGeometry.from_file(str(tmp_path / "mixed.obj")),
+                          mg.MeshPhongMaterial(color=0xFFFFFF))
+    broken["geometries"][0]["type"] = "_meshfile_geometry"
+    path = scene.paths[0]
+    commands.insert(0, {"type": "set_object", "path": path, "object": broken})
+    page = tmp_path / "broken.html"
+    page.write_text(render_html(commands + scene.camera_commands(), "broken",
+                                scene.fallback_commands()))
+    img, lines = console_lines(page.as_uri(), tmp_path / "broken.png", 800)
+    assert unexpected(lines, allowed=("mergeBufferGeometries() failed", "replay: set_object",
+                                      )) == []
+    assert any(f"replay: set_object {path} could not be drawn" in ln for ln in lines)
+    assert orange_pixels(img) > MIN_ARM_PIXELS  # every command after it still ran
+    dom = page_dom(page.as_uri(), tmp_path / "dom", 800)
+    assert f"set_object {path} could not be drawn here" in dom
+
+
+def test_example_robot_data_meshes_still_draw(tmp_path):
+    model = load_robot("ur5")
+    t = np.linspace(0.0, 1.0, 11)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MeshFallbackWarning)  # every real mesh resolves
+        page = write_html(tmp_path / "ur5.html", model, t, np.tile(model.home(), (11, 1)))
+    img = screenshot(page.as_uri(), tmp_path / "ur5.png", 3000)
+    assert light_pixels(img) > MIN_ARM_PIXELS

@@ -70,11 +70,18 @@ def mesh_urdf(tmp_path: Path, mesh: str, *, twice: bool = False) -> Path:
     return path
 
 
+def decode_html_rows(text: str) -> list[tuple[dict, dict | None, str]]:
+    """The [command, fallback, label] rows embedded in a page written by write_html."""
+    block = text.split("var commands = [", 1)[1].split("];", 1)[0]
+    rows = re.findall(r'\["([A-Za-z0-9+/=]+)", (null|"[A-Za-z0-9+/=]+"), ("[^"]*")\]', block)
+    return [(umsgpack.unpackb(base64.b64decode(c)),
+             None if f == "null" else umsgpack.unpackb(base64.b64decode(f.strip('"'))),
+             label.strip('"')) for c, f, label in rows]
+
+
 def decode_html_commands(text: str) -> list[dict]:
     """The meshcat commands embedded in a page written by write_html."""
-    block = text.split("var commands = [", 1)[1].split("];", 1)[0]
-    return [umsgpack.unpackb(base64.b64decode(s)) for s in re.findall(r'"([A-Za-z0-9+/=]+)"',
-                                                                         block)]
+    return [command for command, _, _ in decode_html_rows(text)]
 
 
 def three_matrix(command: dict) -> np.ndarray:
@@ -340,7 +347,10 @@ def test_write_html_is_self_contained_and_atomic(tmp_path, twolink):
     assert not re.search(r"<link\b", text, re.I)
     commands = decode_html_commands(text)
     kinds = [c["type"] for c in commands]
-    assert kinds.count("set_object") == 2 + 2 + 4  # arm, ghost, two arrows
+    assert kinds.count("set_object") == 2 + 2 + 4 + 2  # arm, ghost, two arrows, floor + axes
+    rows = decode_html_rows(text)
+    assert len(rows) == len(commands) == text.count('", null, "') + 2  # the arm has fallbacks
+    assert [f["path"] for _, f, _ in rows if f is not None] == [c["path"] for c in commands[:2]]
     (animation,) = [c for c in commands if c["type"] == "set_animation"]
     assert animation["options"]["play"] and animation["options"]["repetitions"] == float("inf")
     keys = animation["animations"][0]["clip"]["tracks"][0]["keys"]
@@ -489,3 +499,57 @@ def test_ctrl_c_stops_replay_live_and_frees_the_port():
     assert any(c["type"] == "set_transform" for c in client.commands)
     with socket.socket() as probe:  # the port is free again
         probe.bind(("127.0.0.1", port))
+
+
+# --- framing, floor, contact plane, substitute meshes ---------------------------------------
+def _view(commands: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """Scene shift (translation of /meshcat) and camera position in world axes [m]."""
+    (shift,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/meshcat"]
+    (camera,) = [c for c in commands if c.get("property") == "position"]
+    x, y, z = camera["value"]  # the camera's frame is y-up: world (x, y, z) = (x, -z, y)
+    return np.array(shift["matrix"][12:15]), np.array([x, -z, y])
+
+
+def test_camera_frames_the_whole_motion_and_the_floor_is_the_base_plane(twolink):
+    t = np.linspace(0.0, 4.0, 401)
+    q = twolink.home() + np.c_[np.pi * t / 4, 0 * t]  # a half turn away from home
+    scene = RobotScene(twolink)
+    commands = Playback(scene, t, q).setup_commands()
+    shift, camera = _view(commands)
+    points = np.vstack([scene.frame_origins(qi) for qi in q[::20]]) + shift
+    distance = np.linalg.norm(camera)
+    # every point of the motion is inside the camera's view cone (75 deg field of view)
+    to_points = points - camera
+    cosines = (to_points @ (-camera)) / (np.linalg.norm(to_points, axis=1) * distance)
+    angles = np.degrees(np.arccos(cosines.clip(-1, 1)))
+    assert angles.max() < 37.5, angles.max()
+    home_only = scene.camera_commands()
+    assert np.linalg.norm(_view(home_only)[1]) < distance  # home alone is framed tighter
+    hidden = {c["path"] for c in commands if c.get("property") == "visible"
+              and c["value"] is False}
+    assert {"/Grid", "/Axes"} <= hidden  # meshcat's own grid is replaced by the floor
+    (floor,) = [c for c in commands if c.get("path") == "/meshcat/floor"]
+    packed = floor["object"]["geometries"][0]["data"]["attributes"]["position"]["array"]
+    position = np.frombuffer(packed.data, dtype=np.float32).reshape(-1, 3)
+    assert len(position) > 20 and np.all(position[:, 2] == 0.0)  # base plane, moved with it
+
+
+def test_contact_plane_is_drawn_where_the_environment_puts_it(tmp_path, twolink):
+    from arbitrary_time.visualization.animation import PLANE_PATH
+
+    t, q = sine_run(twolink, rate=50.0)
+    point, normal = np.array([0.5, 0.2, -0.3]), np.array([0.0, 0.0, 1.0])
+    text = write_html(tmp_path / "plane.html", twolink, t, q, plane=(point, normal)).read_text()
+    commands = decode_html_commands(text)
+    assert any(c["type"] == "set_object" and c["path"] == PLANE_PATH for c in commands)
+    (pose,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == PLANE_PATH]
+    assert np.allclose(np.array(pose["matrix"][12:15]), point - [0, 0, 0.001])
+
+
+def test_substituted_meshes_are_named_on_the_page(tmp_path):
+    model = load_robot(mesh_urdf(tmp_path, "absent.stl"))
+    t, q = sine_run(model, rate=50.0)
+    with pytest.warns(UserWarning, match="absent.stl"):
+        text = write_html(tmp_path / "page.html", model, t, q).read_text()
+    notes = text.split('<div id="replay-note-list">', 1)[1].split("</details>", 1)[0]
+    assert "absent.stl" in notes and "drawing a box instead" in notes

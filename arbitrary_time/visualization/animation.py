@@ -186,28 +186,63 @@ def _along_z(offset: float) -> Array:
     return _translation(0.0, 0.0, offset) @ Y_TO_Z
 
 
+PLANE_PATH = f"{SCENE_ROOT}/contact_plane"
+PLANE_COLOR = 0x8C8C8C
+PLANE_OPACITY = 0.35
+PLANE_SIZE = 1.5  # edge of the drawn contact plane, in scene sizes
+PLANE_THICKNESS = 0.002  # [m]
+CAMERA_SAMPLES = 60  # configurations of the trajectory the camera framing looks at
+
+
+def plane_command(point: Array, normal: Array, size: float) -> list[Command]:
+    """A translucent square slab drawing the contact plane through ``point`` [m], normal n."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    pose = np.eye(4)
+    pose[:3, :3] = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).toRotationMatrix()
+    pose[:3, 3] = np.asarray(point, dtype=float) - 0.5 * PLANE_THICKNESS * n
+    edge = PLANE_SIZE * size
+    material = mg.MeshPhongMaterial(color=PLANE_COLOR, opacity=PLANE_OPACITY, transparent=True,
+                                    depthWrite=False)
+    return [{"type": "set_object", "path": PLANE_PATH,
+             "object": lowered_mesh(mg.Box([edge, edge, PLANE_THICKNESS]), material)},
+            set_transform(PLANE_PATH, pose)]
+
+
 class Playback:
     """A recorded trajectory bound to a scene, as meshcat commands.
 
     Args:
         scene: the robot's scene.
         t, q, q_ghost, forces: as in :func:`check_trajectory`.
+        plane: (point [m], normal) of the contact plane to draw, or None.
     """
 
     def __init__(self, scene: RobotScene, t: np.ndarray, q: np.ndarray, *,
-                 q_ghost: np.ndarray | None = None, forces: ForceMap | None = None) -> None:
+                 q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
+                 plane: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.scene = scene
         self.t, self.q, self.q_ghost, forces = check_trajectory(scene.robot.nq, t, q, q_ghost,
                                                                 forces)
         self.arrows = ForceArrows(forces, scene.size)
+        self.plane = None if plane is None else (np.asarray(plane[0], dtype=float),
+                                                 np.asarray(plane[1], dtype=float))
 
     def setup_commands(self) -> list[Command]:
-        """Objects (arm, ghost, arrows), camera and the first frame."""
+        """Objects (arm, ghost, arrows, contact plane), camera and the first frame."""
         commands = self.scene.object_commands()
         if self.q_ghost is not None:
             commands += self.scene.object_commands(ghost=True)
         commands += self.arrows.object_commands()
-        return commands + self.scene.camera_commands() + self.frame_commands(0)
+        if self.plane is not None:
+            commands += plane_command(*self.plane, self.scene.size)
+        return commands + self.camera_commands() + self.frame_commands(0)
+
+    def camera_commands(self) -> list[Command]:
+        """Camera framing every pose of the trajectory (``CAMERA_SAMPLES`` of them)."""
+        picks = np.unique(np.linspace(0, self.t.size - 1, CAMERA_SAMPLES).astype(int))
+        extra = self.plane[0][None, :] if self.plane is not None else None
+        return self.scene.camera_commands(self.q[picks], extra)
 
     def states(self, i: int) -> tuple[dict[str, Array], dict[str, bool]]:
         """Pose of every node (4x4 [m]) and visibility of the arrows at sample ``i``."""

@@ -30,7 +30,7 @@ import umsgpack
 
 from ..exceptions import ConfigError, ParameterError
 from ..model import RobotModel
-from .animation import ForceArrows, ForceMap, Playback, check_trajectory
+from .animation import PLANE_PATH, ForceArrows, ForceMap, Playback, check_trajectory, plane_command
 from .scene import GHOST_PATH, Command, RobotScene, set_property
 
 FRAME_PERIOD = 1.0 / 30.0  # at most 30 frames per second of wall time [s]
@@ -52,8 +52,9 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 viewer.connect("ws://" + location.host + "/ws");
 var handle_binary = viewer.connection.onmessage;
 viewer.connection.onmessage = function (msg) {
-  if (typeof msg.data === "string") { viewer.connection.send(msg.data); }
-  else { handle_binary(msg); }
+  if (typeof msg.data === "string") { viewer.connection.send(msg.data); return; }
+  try { handle_binary(msg); }  // one object that cannot be drawn does not stop the replay
+  catch (err) { console.warn("replay: a command could not be drawn: " + err); }
 };
 </script>
 </body>
@@ -286,7 +287,8 @@ class LiveViewer:
     # --- playback ----------------------------------------------------------------------------
     def play(self, t: np.ndarray, q: np.ndarray, *, speed: float = 1.0,
              q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
-             loop: bool = False, wait: bool = True) -> None:
+             plane: tuple[np.ndarray, np.ndarray] | None = None, loop: bool = False,
+             wait: bool = True) -> None:
         """Play a recorded trajectory at real time * speed; blocks until done or close().
 
         Frames are sent at most every FRAME_PERIOD of wall time, each showing the latest
@@ -298,6 +300,7 @@ class LiveViewer:
             speed: playback rate relative to real time.
             q_ghost: reference configurations, shape (N, nq), drawn as a translucent arm.
             forces: name -> (points (N, 3) [m], vectors (N, 3) [N]) drawn as arrows.
+            plane: (point [m], normal) of a contact plane to draw, or None.
             loop: repeat forever (until close() or Ctrl-C).
             wait: first wait until a page has loaded the scene.
 
@@ -305,7 +308,7 @@ class LiveViewer:
             ParameterError: bad shapes or speed.
         """
         speed = check_speed(speed)
-        playback = Playback(self.scene, t, q, q_ghost=q_ghost, forces=forces)
+        playback = Playback(self.scene, t, q, q_ghost=q_ghost, forces=forces, plane=plane)
         if wait:
             self.wait_for_viewer()
         self.send(self._setup_commands(playback))
@@ -327,7 +330,10 @@ class LiveViewer:
         commands += [set_property(ForceArrows.path(n), "visible", False)
                      for n in self._arrow_names - names]
         self._arrow_names |= names
-        return commands
+        if playback.plane is not None:
+            commands += plane_command(*playback.plane, self.scene.size)
+        commands.append(set_property(PLANE_PATH, "visible", playback.plane is not None))
+        return commands + playback.camera_commands()
 
     def _play_once(self, playback: Playback, speed: float) -> None:
         """Stream the frames of one pass through the trajectory."""
@@ -347,6 +353,7 @@ class LiveViewer:
 
 def replay_live(model: RobotModel, t: np.ndarray, q: np.ndarray, *, speed: float = 1.0,
                 q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
+                plane: tuple[np.ndarray, np.ndarray] | None = None,
                 loop: bool = False, on_ready: Callable[[str], None] | None = None,
                 host: str = "127.0.0.1", port: int | None = None) -> None:
     """Replay a trajectory in the browser; blocks until it has played (forever with ``loop``).
@@ -362,6 +369,7 @@ def replay_live(model: RobotModel, t: np.ndarray, q: np.ndarray, *, speed: float
         speed: playback rate relative to real time.
         q_ghost: reference configurations, shape (N, nq), drawn as a translucent arm.
         forces: name -> (points (N, 3) [m], vectors (N, 3) [N]) drawn as arrows.
+        plane: (point [m], normal) of a contact plane to draw, or None.
         loop: repeat forever.
         on_ready: called with the viewer's URL.
         host: loopback address to listen on.
@@ -379,6 +387,6 @@ def replay_live(model: RobotModel, t: np.ndarray, q: np.ndarray, *, speed: float
         url = viewer.start()
         if on_ready is not None:
             on_ready(url)
-        viewer.play(t, q, speed=speed, q_ghost=q_ghost, forces=forces, loop=loop)
+        viewer.play(t, q, speed=speed, q_ghost=q_ghost, forces=forces, plane=plane, loop=loop)
     finally:
         viewer.close()

@@ -69,7 +69,7 @@ def rgba_to_int(rgba: Sequence[float]) -> int:
 
 
 # --- loading the visual geometry, with fallbacks for missing meshes ----------------------------
-def load_visual_geometry(model: RobotModel) -> pin.GeometryModel:
+def load_visual_geometry(model: RobotModel, notes: list[str] | None = None) -> pin.GeometryModel:
     """The visual GeometryModel of ``model``; meshes that cannot be loaded are substituted.
 
     Every ``<mesh>`` of the URDF is looked up with the one resolver
@@ -77,7 +77,7 @@ def load_visual_geometry(model: RobotModel) -> pin.GeometryModel:
     that is missing or that coal (Pinocchio's loader) cannot read is replaced by the link's
     collision shape when that can be drawn, else by a box of edge ``FALLBACK_EDGE`` stretched
     by the mesh's scale; one :class:`~arbitrary_time.exceptions.MeshFallbackWarning` names each
-    file (once, however many links use it).
+    file (once, however many links use it), and its message is appended to ``notes``.
 
     Raises:
         ModelLoadError: the geometry cannot be built even without the meshes.
@@ -110,9 +110,11 @@ def load_visual_geometry(model: RobotModel) -> pin.GeometryModel:
             if filename in warned:
                 continue
             warned.add(filename)
-            warnings.warn(f"mesh {filename!r} of link {link.get('name')!r} is missing or "
-                          f"unreadable; drawing {what} instead", MeshFallbackWarning,
-                          stacklevel=2)
+            note = f"mesh {filename!r} of link {link.get('name')!r} is missing or " \
+                f"unreadable; drawing {what} instead"
+            if notes is not None:
+                notes.append(note)
+            warnings.warn(note, MeshFallbackWarning, stacklevel=2)
     return model.geometry("visual", ET.tostring(root, encoding="unicode"))
 
 
@@ -191,9 +193,15 @@ def mesh_object(obj: pin.GeometryObject) -> Command | None:
     """The lowered meshcat object of a mesh geometry, read from its file; None if unreadable.
 
     The mesh is drawn in its URDF colour (a ``.dae`` file's own materials are not used:
-    three.js drops parts of some Collada files, e.g. UR's, when it keeps them).
+    three.js drops parts of some Collada files, e.g. UR's, when it keeps them). Wavefront
+    ``.obj`` files are sent as the triangles coal loaded: three.js's OBJ loader fails on files
+    whose groups differ in texture coordinates (``mergeBufferGeometries() ... "uv"``), as
+    pybullet's Panda meshes do.
     """
     path = Path(obj.meshPath)
+    if path.suffix.lower() == ".obj":
+        triangles = _ghost_mesh_geometry(obj)
+        return lowered_mesh(triangles, _material(obj)) if triangles is not None else None
     loader = MESH_LOADERS.get(path.suffix.lower())
     if loader is None:
         return None
@@ -232,15 +240,23 @@ def primitive_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, Array] | N
 
 
 def _ghost_mesh_geometry(obj: pin.GeometryObject) -> mg.Geometry | None:
-    """A loaded mesh's triangles (already scaled) as a meshcat geometry, for the ghost copy."""
+    """A loaded mesh's triangles (already scaled) as a meshcat geometry (ghost copy, OBJ)."""
     bvh = obj.geometry
     if not hasattr(bvh, "vertices") or bvh.num_tris == 0:
         return None
-    faces = np.array([[bvh.tri_indices(i)[k] for k in range(3)] for i in range(bvh.num_tris)])
-    return mg.TriangularMeshGeometry(bvh.vertices(), faces)
+    faces = np.array([[t[0], t[1], t[2]] for t in map(bvh.tri_indices, range(bvh.num_tris))],
+                     dtype=np.uint32)
+    return mg.TriangularMeshGeometry(np.asarray(bvh.vertices(), dtype=np.float32), faces)
 
 
-def geometry_object(obj: pin.GeometryObject, *, ghost: bool = False) -> Command:
+def fallback_object(obj: pin.GeometryObject) -> Command:
+    """A box in the geometry's colour, drawn by the page if ``obj``'s own object fails there."""
+    return lowered_mesh(mg.Box([float(x) for x in fallback_edges(obj.meshScale)]),
+                        _material(obj))
+
+
+def geometry_object(obj: pin.GeometryObject, *, ghost: bool = False,
+                    notes: list[str] | None = None) -> Command:
     """The lowered meshcat object drawing one Pinocchio visual geometry.
 
     A mesh that cannot be read is replaced by a ``FALLBACK_EDGE`` box, with one warning naming
@@ -257,11 +273,36 @@ def geometry_object(obj: pin.GeometryObject, *, ghost: bool = False) -> Command:
         lowered = mesh_object(obj)
         if lowered is not None:
             return lowered
-        warnings.warn(f"mesh file {obj.meshPath!r} of {obj.name!r} cannot be displayed; "
-                      "drawing a box instead", MeshFallbackWarning, stacklevel=3)
+        note = f"mesh file {obj.meshPath!r} of {obj.name!r} cannot be displayed; drawing a " \
+            "box instead"
+        if notes is not None:
+            notes.append(note)
+        warnings.warn(note, MeshFallbackWarning, stacklevel=3)
     if shape is None:
         shape = mg.Box([float(x) for x in fallback_edges(obj.meshScale)])
     return lowered_mesh(shape, material)
+
+
+FLOOR_PATH = f"{SCENE_ROOT}/floor"
+FLOOR_COLOR = 0x8A8A8A
+
+
+def floor_commands(reach: float) -> list[Command]:
+    """A square floor grid in the base plane z = 0 covering ``reach`` [m] around the base,
+    with lines every 10 cm (every 1 m beyond 10 m), and the base's axes (x red, y green, z blue).
+    """
+    spacing = 0.1 if reach <= 10 else 1.0
+    half = spacing * max(5, int(np.ceil(1.25 * reach / spacing)))
+    ticks = np.arange(-half, half + 0.5 * spacing, spacing)
+    ends = [[x, -half, 0.0, x, half, 0.0] for x in ticks] + \
+        [[-half, y, 0.0, half, y, 0.0] for y in ticks]
+    points = np.array(ends, dtype=np.float32).reshape(-1, 3).T
+    grid = mg.LineSegments(mg.PointsGeometry(points),
+                           mg.LineBasicMaterial(color=FLOOR_COLOR, transparent=True,
+                                                opacity=0.6))
+    axes = mg.triad(max(0.1, 0.2 * reach))
+    return [{"type": "set_object", "path": FLOOR_PATH, "object": grid.lower()},
+            {"type": "set_object", "path": f"{FLOOR_PATH}/axes", "object": axes.lower()}]
 
 
 def node_name(index: int, obj: pin.GeometryObject) -> str:
@@ -279,11 +320,13 @@ class RobotScene:
         paths: meshcat path of each geometry object of the robot, in GeometryModel order.
         ghost_paths: the same for the translucent reference copy.
         size: largest distance of the arm from its base at home [m] (sets arrow lengths).
+        substitutes: one note per mesh drawn as a substitute shape (also warned).
     """
 
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
-        self.geometry = load_visual_geometry(robot)
+        self.substitutes: list[str] = []
+        self.geometry = load_visual_geometry(robot, self.substitutes)
         self._data = robot.model.createData()
         self._gdata = self.geometry.createData()
         names = [node_name(i, o) for i, o in enumerate(self.geometry.geometryObjects)]
@@ -294,8 +337,15 @@ class RobotScene:
     def object_commands(self, *, ghost: bool = False) -> list[Command]:
         """``set_object`` commands for the arm, or for its translucent ghost copy."""
         paths = self.ghost_paths if ghost else self.paths
-        return [{"type": "set_object", "path": path, "object": geometry_object(o, ghost=ghost)}
+        notes = None if ghost else self.substitutes
+        return [{"type": "set_object", "path": path,
+                 "object": geometry_object(o, ghost=ghost, notes=notes)}
                 for path, o in zip(paths, self.geometry.geometryObjects)]
+
+    def fallback_commands(self) -> dict[str, Command]:
+        """Per robot path, the box the page draws if the object sent there fails to load."""
+        return {path: {"type": "set_object", "path": path, "object": fallback_object(o)}
+                for path, o in zip(self.paths, self.geometry.geometryObjects)}
 
     def placements(self, q: Array) -> Array:
         """World pose of every geometry at configuration q, shape (n_geometries, 4, 4) [m]."""
@@ -310,14 +360,24 @@ class RobotScene:
         pin.framesForwardKinematics(m, d, np.asarray(q, dtype=float))
         return np.array([f.translation for f in d.oMf])
 
-    def camera_commands(self) -> list[Command]:
-        """Centre the view on the arm (home posture) and put the camera where it sees it all.
+    def camera_commands(self, configurations: Array | None = None,
+                        extra_points: Array | None = None) -> list[Command]:
+        """Centre the view on the arm and put the camera where it sees the whole motion.
 
-        The viewer's orbit controls always aim at the world origin, so the robot, the grid and
-        the axes are shifted together to bring the arm's centre there; the camera is put
-        CAMERA_DISTANCE radii away along CAMERA_DIRECTION.
+        The bounding sphere covers every frame and geometry at home and at each of the given
+        ``configurations`` (shape (K, nq)), plus ``extra_points`` (shape (P, 3) [m]). The
+        viewer's orbit controls always aim at the world origin, so the scene is shifted to
+        bring the centre there; the camera is put CAMERA_DISTANCE radii away along
+        CAMERA_DIRECTION. meshcat's own grid and axes live in a frame the shift does not
+        reach consistently (its grid ended up above the arm), so they are hidden and a floor
+        grid is drawn in the scene itself, in the plane of the robot's base (z = 0), with the
+        base's axes.
         """
-        pts = self._points(self.robot.home())
+        pts = [self._points(self.robot.home())]
+        pts += [self._points(q) for q in (configurations if configurations is not None else ())]
+        if extra_points is not None:
+            pts.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
+        pts = np.vstack(pts)
         centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         radius = max(0.5 * MIN_SIZE, float(np.linalg.norm(pts - centre, axis=1).max()))
         shift = np.eye(4)
@@ -326,8 +386,10 @@ class RobotScene:
         # The camera sits in a y-up child frame rotated +90 deg about x: world (x, y, z) is
         # (x, z, -y) there.
         local = [float(offset[0]), float(offset[2]), float(-offset[1])]
-        return [set_transform(p, shift) for p in (SCENE_ROOT, "/Grid", "/Axes")] + \
-            [set_property(CAMERA_OBJECT_PATH, "position", local)]
+        reach = float(np.linalg.norm(pts[:, :2], axis=1).max())
+        return [set_transform(SCENE_ROOT, shift), set_property("/Grid", "visible", False),
+                set_property("/Axes", "visible", False), *floor_commands(reach),
+                set_property(CAMERA_OBJECT_PATH, "position", local)]
 
     def _points(self, q: Array) -> Array:
         """Frame origins and geometry centres at q, shape (n, 3) [m]."""
