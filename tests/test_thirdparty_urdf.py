@@ -12,6 +12,9 @@ hidden.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -20,9 +23,12 @@ import pytest
 
 import arbitrary_time as at
 from arbitrary_time.check import check_robot, format_report
+from arbitrary_time.cli import main
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.exceptions import URDFDefectWarning, URDFValidationError
 from arbitrary_time.metrics import summarize
+from arbitrary_time.results import SimulationResult
+from arbitrary_time.simulation import robot_from_metadata
 
 CORPUS = Path(__file__).parent / "urdf_thirdparty" / "pybullet"
 
@@ -111,12 +117,7 @@ def test_default_run_settles_the_force_error_and_e1(name: str) -> None:
 
 
 def test_cli_run_prints_each_defect_once_and_records_it(tmp_path: Path) -> None:
-    from arbitrary_time.cli import main
-
     urdf = CORPUS / "kuka_iiwa" / "model.urdf"
-    import subprocess
-    import sys
-
     out = tmp_path / "kuka"
     run = subprocess.run([sys.executable, "-m", "arbitrary_time", "--urdf", str(urdf),
                           "--duration", "0.05", "--out", str(out), "--quiet"],
@@ -127,8 +128,6 @@ def test_cli_run_prints_each_defect_once_and_records_it(tmp_path: Path) -> None:
                      "mass is 0 but the inertia tensor is not zero; no effect: the link is "
                      "welded to the root and never moves"]
     assert "Warning" not in run.stderr and "warnings.warn" not in run.stderr
-    import json
-
     meta = json.loads((out / "metadata.json").read_text())
     assert [d["link"] for d in meta["robot"]["defects"]] == ["lbr_iiwa_link_0"]
     summary = json.loads((out / "summary.json").read_text())
@@ -139,10 +138,6 @@ def test_cli_run_prints_each_defect_once_and_records_it(tmp_path: Path) -> None:
 
 
 def test_repaired_run_replays_without_flags(tmp_path: Path, capsys) -> None:
-    from arbitrary_time.cli import main
-    from arbitrary_time.results import SimulationResult
-    from arbitrary_time.simulation import robot_from_metadata
-
     urdf = CORPUS / "xarm" / "xarm6_robot.urdf"
     out = tmp_path / "xarm"
     assert main(["--urdf", str(urdf), "--repair-inertia", "--strict", "--duration", "0.05",

@@ -297,3 +297,61 @@ def test_registered_robot_passes_and_loads(name: str, recwarn: pytest.WarningsRe
     robot = load_robot(name, strict=True)
     assert robot.nv > 0 and robot.total_mass > 0
     assert not [w for w in recwarn if "urdf" in str(w.message).lower()]
+
+
+def test_package_dir_resolves_package_meshes_for_check_and_viewer(tmp_path: Path) -> None:
+    import warnings
+
+    from arbitrary_time.check import check_robot
+    from arbitrary_time.exceptions import MeshFallbackWarning
+    from arbitrary_time.visualization.scene import RobotScene
+
+    share = tmp_path / "elsewhere" / "share"
+    (share / "my_arm" / "meshes").mkdir(parents=True)
+    mesh = share / "my_arm" / "meshes" / "link.stl"
+    mesh.write_text(STL_TRIANGLE)
+    folder = tmp_path / "urdf"
+    folder.mkdir()
+    urdf = folder / "arm.urdf"
+    urdf.write_text(arm().replace(
+        '<link name="link1">',
+        '<link name="link1"><visual><geometry>'
+        '<mesh filename="package://my_arm/meshes/link.stl"/></geometry></visual>'))
+    without = load_robot(urdf)
+    assert check_robot(without, samples=1).missing_meshes
+    with pytest.warns(MeshFallbackWarning, match="link.stl"):
+        RobotScene(without)
+    found = load_robot(urdf, package_dirs=[share])
+    (entry,) = check_robot(found, samples=1).meshes
+    assert entry.path == mesh.resolve()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MeshFallbackWarning)
+        scene = RobotScene(found)
+    assert [o.meshPath for o in scene.geometry.geometryObjects] == [str(mesh.resolve())]
+
+
+def test_pinocchio_model_with_its_geometry(tmp_path: Path) -> None:
+    import pinocchio as pin
+
+    from arbitrary_time.visualization.scene import RobotScene
+
+    robot = load_robot("twolink")
+    geometry = robot.geometry("visual")
+    given = load_robot(robot.model, visual_model=geometry)
+    scene = RobotScene(given)
+    assert len(scene.geometry.geometryObjects) == len(geometry.geometryObjects) > 0
+    assert isinstance(given.geometry("visual"), pin.GeometryModel)
+    q = given.home()
+    assert np.allclose(scene.placements(q), RobotScene(robot).placements(q))
+
+
+STL_TRIANGLE = """solid t
+facet normal 0 0 1
+outer loop
+vertex 0 0 0
+vertex 0.1 0 0
+vertex 0 0.1 0
+endloop
+endfacet
+endsolid t
+"""
