@@ -39,8 +39,11 @@ Why these limits:
   floor max|M| max|v| keeps an arm whose M does not depend on q (Mdot = 0, e.g. one joint)
   from failing on round-off alone. A wrong C is off by O(1).
 * The torque floor max|M| max|v|^2 plays the same role for C v + G when both sides vanish.
-* Kinematics (1e-9). yourdfpy parses the URDF independently of urdfdom and composes the joint
-  transforms itself; both sides are a product of a few rotations, so they agree to ~1e-15
+* Kinematics (1e-9). yourdfpy parses the URDF independently of urdfdom and computes each
+  joint's transform (origin times motion, mimic rules) itself; the check composes them from
+  the root outwards, one matrix product per joint, for every link frame and every sample
+  (yourdfpy's scene-graph lookup would cost seconds per frame on a chain of hundreds of
+  joints). Both sides are a product of a few rotations per joint, so they agree to ~1e-15
   (measured on every registered arm). A joint axis, origin or locked joint handled wrongly on
   the way to Pinocchio moves a link by O(its length). Locked joints sit at zero on both sides.
 
@@ -66,6 +69,7 @@ from .exceptions import CheckFailed, ParameterError
 from .inertia_repair import Repair, format_repairs
 from .meshes import MeshFile, resolve_mesh
 from .model import Array, RobotModel
+from .naming import printable
 from .urdf_validation import Defect, Mimic
 
 FD_STEP = 1e-6
@@ -231,13 +235,13 @@ def require_pass(report: CheckReport) -> None:
 def format_report(report: CheckReport) -> str:
     """The report as text: robot, joints, mass, meshes, one line per identity, verdict."""
     lines = [
-        f"robot    {report.name} (source: {report.source})",
-        f"URDF     {report.urdf_path or report.source}",
+        f"robot    {printable(report.name)} (source: {printable(report.source)})",
+        f"URDF     {printable(report.urdf_path or report.source)}",
         f"sizes    nq = {report.nq}, nv = {report.nv}",
         *_joint_lines(report),
-        *(f"mimic    {m.joint} = {m.multiplier:g} * {m.leader} + {m.offset:g}"
-          for m in report.mimic_joints),
-        f"locked   {', '.join(report.locked_joints) or 'none'}",
+        *(f"mimic    {printable(m.joint)} = {m.multiplier:g} * {printable(m.leader)} + "
+          f"{m.offset:g}" for m in report.mimic_joints),
+        f"locked   {printable(', '.join(report.locked_joints)) or 'none'}",
         f"mass     {report.total_mass:.6g} kg",
         *_defect_lines(report),
         *_mesh_lines(report),
@@ -251,16 +255,17 @@ def format_report(report: CheckReport) -> str:
 
 
 def _joint_lines(report: CheckReport) -> list[str]:
-    width = max(len(name) for name, _ in report.joints)
+    names = [printable(name) for name, _ in report.joints]  # URDF text: no control characters
+    width = max(len(name) for name in names)
     return [f"{'joints' if i == 0 else '':<8} {i + 1:>2} {name:<{width}}  {kind}"
-            for i, (name, kind) in enumerate(report.joints)]
+            for i, (name, (_, kind)) in enumerate(zip(names, report.joints))]
 
 
 def _defect_lines(report: CheckReport) -> list[str]:
     repaired = {r.link for r in report.repairs}
     lines = [f"defects  {len(report.defects)}" + (f" ({len(repaired)} repaired)"
                                                   if repaired else "")]
-    lines += [f"         {'[repaired] ' if d.link in repaired else ''}{d}"
+    lines += [f"         {'[repaired] ' if d.link in repaired else ''}{printable(d)}"
               for d in report.defects]
     if report.repairs:
         lines += ["repairs", format_repairs(report.repairs)]
@@ -275,7 +280,8 @@ def _mesh_lines(report: CheckReport) -> list[str]:
         where = ", ".join(str(p) for p in mesh.candidates) or (
             "nowhere: no package directory" if mesh.filename.startswith("package://")
             or "://" not in mesh.filename else "nowhere: unsupported URI scheme")
-        lines.append(f"         missing {mesh.filename} (looked for: {where})")
+        lines.append(f"         missing {printable(mesh.filename)} (looked for: "
+                     f"{printable(where)})")
     return lines
 
 
@@ -351,10 +357,33 @@ def _columns(model: RobotModel, q: Array, v: Array, a: Array) -> float:
 
 @functools.lru_cache(maxsize=8)
 def _independent_urdf(text: str) -> yourdfpy.URDF:
-    """The URDF as given, parsed by yourdfpy (kinematics only, no meshes)."""
-    return yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=True,
+    """The URDF as given, parsed by yourdfpy (kinematics only, no meshes, no scene graph)."""
+    return yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=False,
                               load_meshes=False,
                               build_collision_scene_graph=False, load_collision_meshes=False)
+
+
+def _yourdfpy_link_poses(urdf: yourdfpy.URDF) -> dict[str, Array]:
+    """Pose of every link in the root's frame from yourdfpy's own joint transforms.
+
+    Each joint's transform (origin and motion, mimic rules applied, at the configuration last
+    given to ``update_cfg``) is yourdfpy's; they are composed from the root link outwards,
+    one product per joint, so the cost is linear in the number of joints (yourdfpy's
+    scene-graph lookup costs seconds per frame on chains of hundreds of joints).
+    """
+    children: dict[str, list] = {}
+    for joint in urdf.robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    roots = sorted({link.name for link in urdf.robot.links} -
+                   {joint.child for joint in urdf.robot.joints})
+    poses = {root: np.eye(4) for root in roots}
+    stack = list(roots)
+    while stack:
+        link = stack.pop()
+        for joint in children.get(link, ()):
+            poses[joint.child] = poses[link] @ urdf._forward_kinematics_joint(joint)[0]
+            stack.append(joint.child)
+    return poses
 
 
 def _kinematics(model: RobotModel, q: Array, v: Array, a: Array) -> float:
@@ -364,13 +393,14 @@ def _kinematics(model: RobotModel, q: Array, v: Array, a: Array) -> float:
         i = model.model.joints[model.model.getJointId(name)].idx_q
         cfg[name] = float(np.arctan2(q[i + 1], q[i])) if kind == "continuous" else float(q[i])
     urdf.update_cfg(cfg)
-    data = model.model.createData()
+    poses = _yourdfpy_link_poses(urdf)
+    data = model.data  # a second Data costs seconds on long chains
     pin.framesForwardKinematics(model.model, data, q)
     worst = 0.0
     for frame_id, frame in enumerate(model.model.frames):
-        if frame.type != pin.FrameType.BODY or frame.name not in urdf.link_map:
+        if frame.type != pin.FrameType.BODY or frame.name not in poses:
             continue
-        T = urdf.get_transform(frame_to=frame.name, frame_from=urdf.base_link)
+        T = poses[frame.name]
         placement = data.oMf[frame_id]
         worst = max(worst, float(np.abs(T[:3, 3] - placement.translation).max()),
                     float(np.abs(T[:3, :3] - placement.rotation).max()))

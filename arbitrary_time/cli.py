@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 import traceback
 import warnings
@@ -16,11 +18,14 @@ from .exceptions import (
     EXIT_USAGE,
     ArbitraryTimeError,
     ClaimsFailed,
-    ResultIOError,
+    ConfigError,
     SimulationError,
+    TerminationSignal,
     URDFDefectWarning,
 )
+from .naming import printable
 from .progress import ProgressBar, compile_notice
+from .termination import signals_as_interrupts
 
 SUBCOMMANDS = ("run", "list", "check", "paper", "replay")
 DEFAULT_PAPER_DIR = "atc-paper"
@@ -108,7 +113,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                      ("--contact-damping", "--env-param damping=C")):
         p.add_argument(old, action=_Removed, replacement=new)
     p.add_argument("--out", metavar="DIR",
-                   help="output folder (default atc-out/<robot>)")
+                   help="output folder, written as one unit and locked while the run lasts "
+                        "(default atc-out/<robot>, or atc-out/<robot name>-<hash of the "
+                        "URDF's path> for a URDF file)")
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
@@ -187,53 +194,78 @@ def _config_from_args(args: argparse.Namespace):
     config = load_config_file(args.config) if args.config else SimulationConfig()
     changes = config_changes(args, config)
     if args.robot or args.urdf:
-        changes["robot"] = args.robot or str(Path(args.urdf).expanduser().resolve())
+        changes["robot"] = args.robot or os.path.abspath(Path(args.urdf).expanduser())
     if getattr(args, "package_dirs", None):
         changes["package_dirs"] = [*config.package_dirs, *_folders(args.package_dirs)]
     if args.rate_source is not None:
         merge_into_table(changes, config, "observer_params", {"rate_source": args.rate_source})
     if args.reference_csv:
         changes["reference"] = "csv"
-        changes["reference_params"] = {"path": str(Path(args.reference_csv).resolve())}
+        changes["reference_params"] = {"path": os.path.abspath(args.reference_csv)}
     return config.replace(**changes) if changes else config
 
 
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .config import to_toml
-    from .metrics import summarize
-    from .simulation import robot_from_config, simulate
+    from .files import output_lock
+    from .naming import default_output_dir
+    from .simulation import build_simulator, robot_from_config
 
     config = _config_from_args(args)
     model = robot_from_config(config)
     report_robot(model)
-    out = Path(args.out) if args.out else Path("atc-out") / model.name
+    out = Path(args.out) if args.out else \
+        default_output_dir(model.name, model.urdf_path if model.entry is None else None)
+    html_inside = _html_in_output(args.html, out)
+    simulator = build_simulator(config, model)  # refuses oversized or meaningless runs
     compile_notice(enabled=not args.quiet)
-    steps = max(1, round(config.duration / config.control_period))
-    bar = ProgressBar(f"simulating {model.name}", steps, enabled=not args.quiet, unit="step")
-    try:
-        result = simulate(config, model=model, progress=bar)
-    except SimulationError as exc:
-        bar.close()
-        if exc.result is not None:
-            _save_run(exc.result, config, out, to_toml, summarize)
-            sys.stderr.write(f"partial result ({exc.result.status}) saved to {out}\n")
-        raise
-    finally:
-        bar.close()
-    summary = _save_run(result, config, out, to_toml, summarize)
-    if args.html:
-        from .visualization import write_html
-
-        write_html(args.html, model, result["t"], result["q"], **_replay_extras(result, model))
+    bar = ProgressBar(f"simulating {printable(model.name)}", simulator.n_steps,
+                      enabled=not args.quiet, unit="step")
+    with output_lock(out):
+        try:
+            result = simulator.run(progress=bar)
+        except SimulationError as exc:
+            bar.close()
+            if exc.result is not None:
+                _save_run(exc.result, config, model, out, args.html, html_inside)
+                sys.stderr.write(f"partial result ({exc.result.status}) saved to "
+                                 f"{printable(out)}\n")
+            raise
+        finally:
+            bar.close()
+        summary = _save_run(result, config, model, out, args.html, html_inside)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)
     return EXIT_OK
 
 
-def _save_run(result, config, out: Path, to_toml, summarize) -> dict[str, Any]:
-    result.save(out)
+def _html_in_output(html: str | None, out: Path) -> str | None:
+    """The name of ``--html`` when it goes inside the run's folder (written with the run as
+    one unit), None when it is elsewhere; refuses a path that would overwrite a run file or
+    go into a subfolder of the run's folder.
+    """
+    from .results import RUN_FILES
+
+    if not html:
+        return None
+    path, folder = Path(html).absolute(), out.absolute()
+    if path == folder or folder in path.parents and path.parent != folder:
+        raise ConfigError("--html may not be the output folder or inside a subfolder of it",
+                          str(html))
+    if path.parent != folder:
+        return None
+    if path.name in RUN_FILES or path.name.startswith("."):
+        raise ConfigError(f"--html would overwrite the run's own {path.name}", str(html))
+    return path.name
+
+
+def _save_run(result, config, model, out: Path, html: str | None,
+              html_inside: str | None) -> dict[str, Any]:
+    """Save the run's files as one unit (result, metadata, config, summary, inner HTML)."""
+    from .config import to_toml
+    from .metrics import summarize
+
     summary = summarize(result)
     summary["status"] = result.status
     summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
@@ -241,27 +273,30 @@ def _save_run(result, config, out: Path, to_toml, summarize) -> dict[str, Any]:
     robot = result.metadata.get("robot", {})
     summary["urdf_defects"] = [d["text"] for d in robot.get("defects", [])]
     summary["inertia_repairs"] = [r["link"] for r in robot.get("repairs", [])]
-    _write_text(out / "config.toml", to_toml(config))
-    _write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    extra = {"config.toml": to_toml(config).encode(),
+             "summary.json": (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
+    page = _html_page(result, model) if html else None
+    if html_inside:
+        extra[html_inside] = page.encode("utf-8")
+    result.save(out, extra)
+    if html and not html_inside:
+        from .files import atomic_write
+
+        atomic_write(html, page)
     return summary
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Write atomically (temporary file, then rename)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ResultIOError(f"cannot write: {exc.strerror}", str(path)) from exc
+def _html_page(result, model) -> str:
+    from .visualization import replay_html
+
+    return replay_html(model, result["t"], result["q"], **_replay_extras(result, model))
 
 
 def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None) -> None:
     meta = result.metadata
     obs = meta.get("observer", {})
     label = " [ORACLE ABLATION: reads the true torque]" if obs.get("oracle") else ""
-    print(f"robot {meta['robot']['name']} (nv = {meta['robot']['nv']}), observer "
+    print(f"robot {printable(meta['robot']['name'])} (nv = {meta['robot']['nv']}), observer "
           f"{obs.get('name')}{label}, controller {meta.get('controller', {}).get('name')}")
     for key, s in summary["settling"].items():
         band = f"{s['band']:g} {s['unit']}".rstrip()
@@ -273,9 +308,10 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
         print(f"  {key:11s} {settled}{bound}")
     print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
-    print(f"results in {out}/ (result.npz, metadata.json, config.toml, summary.json)")
+    print(f"results in {printable(out)}/ (result.npz, metadata.json, config.toml, "
+          f"summary.json)")
     if html:
-        print(f"replay in {html}")
+        print(f"replay in {printable(html)}")
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -373,19 +409,19 @@ def _replay_extras(result, model) -> dict[str, Any]:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .results import SimulationResult
-    from .simulation import robot_from_metadata
+    from .replay_source import load_for_replay
     from .visualization import replay_live, write_html
 
-    result = SimulationResult.load(args.directory)
-    model = robot_from_metadata(result.metadata)
+    if args.html:
+        _html_in_output(args.html, Path(args.directory))  # never over the run's own files
+    result, model = load_for_replay(args.directory)
     report_robot(model)
     extras = _replay_extras(result, model)
     if not args.ghost:
         extras.pop("q_ghost", None)
     if args.html:
         path = write_html(args.html, model, result["t"], result["q"], **extras)
-        print(f"wrote {path}")
+        print(f"wrote {printable(path)}")
         return EXIT_OK
     replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
                 port=args.port, on_ready=lambda url: print(f"viewer at {url}", flush=True),
@@ -445,18 +481,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     try:
-        args = get_argument_parser().parse_args(argv)
-        if args.version:
-            from . import __version__
+        with signals_as_interrupts():
+            args = get_argument_parser().parse_args(argv)
+            if args.version:
+                from . import __version__
 
-            print(f"atc-sim (arbitrary-time) {__version__}")
-            return EXIT_OK
-        return COMMANDS[args.command](args)
+                print(f"atc-sim (arbitrary-time) {__version__}")
+                return EXIT_OK
+            return COMMANDS[args.command](args)
     except ArbitraryTimeError as exc:
         if debug:
             traceback.print_exc()
         where = f" ({exc.where})" if exc.where else ""
-        sys.stderr.write(f"error: {exc.what}{where}\n")
+        sys.stderr.write(printable(f"error: {exc.what}{where}") + "\n")
+        return exc.exit_code
+    except TerminationSignal as exc:
+        sys.stderr.write(f"error: terminated by {signal.Signals(exc.signum).name}\n")
         return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
@@ -464,7 +504,7 @@ def _main(argv: list[str]) -> int:
     except Exception as exc:  # a bug: say so in one line, trace only with --debug
         if debug:
             traceback.print_exc()
-        sys.stderr.write(f"error: internal error {type(exc).__name__}: {exc} "
-                         f"(rerun with --debug for a traceback)\n")
+        sys.stderr.write(printable(f"error: internal error {type(exc).__name__}: {exc}") +
+                         " (rerun with --debug for a traceback)\n")
         return EXIT_INTERNAL
 

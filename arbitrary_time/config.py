@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
 from .exceptions import ConfigError, ParameterError
+from .files import read_bytes_bounded
 from .integrators import INTEGRATORS
 from .parameters import Params, param
+
+MAX_CONFIG_BYTES = 2**20
 
 
 class SimulationConfig(Params):
@@ -173,11 +177,7 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
     import json
 
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read the configuration file: {exc.strerror}",
-                          str(path)) from exc
+    raw = read_bytes_bounded(path, MAX_CONFIG_BYTES, "configuration file", ConfigError)
     try:
         if path.suffix == ".json":
             data = json.loads(raw.decode("utf-8"))
@@ -186,20 +186,22 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
             data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"invalid configuration file: {exc}", str(path)) from exc
+    except RecursionError as exc:
+        raise ConfigError("invalid configuration file: nested too deeply", str(path)) from exc
     if not isinstance(data, dict):
         raise ConfigError("the configuration must be a table of keys", str(path))
     robot = data.get("robot")
     if isinstance(robot, str) and (robot.endswith(".urdf") or "/" in robot):
         if not Path(robot).is_absolute():
-            data["robot"] = str((path.parent / robot).resolve())
+            data["robot"] = os.path.abspath(path.parent / robot)
     dirs = data.get("package_dirs")
     if isinstance(dirs, list):
-        data["package_dirs"] = [str((path.parent / d).resolve()) if isinstance(d, str) else d
+        data["package_dirs"] = [os.path.abspath(path.parent / d) if isinstance(d, str) else d
                                 for d in dirs]
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():
-        ref["path"] = str((path.parent / ref["path"]).resolve())
+        ref["path"] = os.path.abspath(path.parent / ref["path"])
     try:
         return SimulationConfig.from_mapping(data, base=base)
     except ConfigError as exc:

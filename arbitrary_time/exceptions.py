@@ -12,6 +12,8 @@ EXIT_IO = 5
 EXIT_CHECK_FAILED = 6
 EXIT_CLAIMS_FAILED = 7  # a judged claim FAILED and --check was given
 EXIT_INTERRUPTED = 130
+EXIT_HANGUP = 129  # 128 + SIGHUP
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 class ArbitraryTimeError(Exception):
@@ -121,15 +123,49 @@ class SimulationDiverged(SimulationError):
 
 
 class SimulationInterrupted(SimulationError):
-    """The run was interrupted (Ctrl-C); `result` holds the steps computed so far."""
+    """The run was interrupted (Ctrl-C, or SIGTERM/SIGHUP: exit 143/129); `result` holds the
+    steps computed so far.
+    """
 
     exit_code = EXIT_INTERRUPTED
+
+    def __init__(self, what: str, where: str = "", result: Any = None,
+                 exit_code: int = EXIT_INTERRUPTED) -> None:
+        super().__init__(what, where, result)
+        self.exit_code = exit_code
+
+
+class TerminationSignal(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived (see :mod:`arbitrary_time.termination`); handled like Ctrl-C.
+
+    Attributes:
+        signum: the signal number; exit_code: 128 + signum (143 SIGTERM, 129 SIGHUP).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+        self.exit_code = 128 + signum
 
 
 class ResultIOError(ArbitraryTimeError):
     """Results could not be written or read because of the file system."""
 
     exit_code = EXIT_IO
+
+
+class InputFileError(ArbitraryTimeError):
+    """An input file is missing, not a regular file (FIFO, device, folder), too large or
+    unreadable; refused before anything is read from it.
+    """
+
+
+class OutputError(ResultIOError):
+    """The output path is unsafe to write: not a folder, or a folder holding other files."""
+
+
+class OutputLocked(OutputError):
+    """Another process holds the output folder's lock (a run into it is in progress)."""
 
 
 class CorruptResultError(ArbitraryTimeError):

@@ -9,6 +9,7 @@ largest error inside those windows separately.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,8 @@ def error_norm(result: SimulationResult, quantity: str) -> np.ndarray:
         x = result["tau_ext_hat"] - result["tau_ext"]
     else:
         x = result[quantity]
-    return np.linalg.norm(np.asarray(x, dtype=float).reshape(len(result["t"]), -1), axis=1)
+    x = np.asarray(x, dtype=float)
+    return np.linalg.norm(x.reshape(len(result["t"]), math.prod(x.shape[1:])), axis=1)
 
 
 def switch_times(result: SimulationResult) -> np.ndarray:

@@ -14,8 +14,10 @@ from numpy.typing import NDArray
 
 from . import urdf_text
 from .exceptions import ModelLoadError, URDFDefectWarning, URDFValidationError
+from .files import path_problem
 from .inertia_repair import Repair, repair_defects
 from .robots import GRAVITY, ROBOTS, RobotEntry, resolve_robot
+from .stderr_capture import native_stderr
 from .urdf_validation import IN_MEMORY, Defect, Mimic, refuse_defects, validate_urdf
 
 Array = NDArray[np.float64]
@@ -496,10 +498,11 @@ def _locate(source: str | Path) -> tuple[RobotEntry | None, Path | None, bytes, 
         entry, path, package_dirs = resolve_robot(text)
         return entry, path, b"", list(package_dirs)
     path = Path(text).expanduser()
-    if not path.is_file():
+    problem = path_problem(path, "URDF file")
+    if problem:
         if path.suffix.lower() != ".urdf" and "/" not in text:
             resolve_robot(text)  # raises with the registered names
-        raise ModelLoadError("URDF file not found", str(path))
+        raise ModelLoadError(problem, str(path))
     path = path.resolve()
     return None, path, b"", [path.parent, *path.parents[:3]]
 
@@ -507,13 +510,15 @@ def _locate(source: str | Path) -> tuple[RobotEntry | None, Path | None, bytes, 
 def _build(text: str, mimic: bool, where: str) -> pin.Model:
     """Pinocchio's model of validated URDF text (mimic joints as Pinocchio mimic joints)."""
     try:
-        full = pin.buildModelFromXML(text, mimic=mimic)
+        with native_stderr() as urdfdom:  # its C++ messages go into the error, not the terminal
+            full = pin.buildModelFromXML(text, mimic=mimic)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
         hint = ""
         if mimic and "mimic" in str(exc).lower():
             hint = " (Pinocchio needs every mimicked joint to come before its followers in " \
                    "the kinematic tree)"
-        raise ModelLoadError(f"Pinocchio could not build the model: {exc}{hint}",
+        said = f"; urdfdom: {urdfdom[0]}" if urdfdom and urdfdom[0] else ""
+        raise ModelLoadError(f"Pinocchio could not build the model: {exc}{hint}{said}",
                              where) from exc
     _check_joints(full, where)
     return full

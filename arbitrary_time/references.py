@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import csv
+import io
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -18,8 +19,11 @@ from scipy.interpolate import CubicSpline
 
 from .block import Block, lookup
 from .exceptions import ConfigError
+from .files import read_text_bounded
 from .model import RobotModel
 from .parameters import Params, param, per_joint
+
+MAX_CSV_BYTES = 64 * 2**20
 
 
 class Reference(Block, abc.ABC):
@@ -120,11 +124,11 @@ class CSVTrajectory(Reference):
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
         path = Path(self.params.path)
+        text = read_text_bounded(path, MAX_CSV_BYTES, "reference CSV", ConfigError)
         try:
-            with path.open(newline="") as fh:
-                rows = list(csv.reader(fh))
-        except OSError as exc:
-            raise ConfigError(f"cannot read the reference CSV: {exc.strerror}", str(path)) from exc
+            rows = list(csv.reader(io.StringIO(text, newline="")))
+        except csv.Error as exc:
+            raise ConfigError(f"the reference CSV is malformed: {exc}", str(path)) from exc
         try:
             data = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
         except ValueError as exc:

@@ -11,11 +11,12 @@ A saved result is a directory holding two files:
     (the SHA-256 of the exact bytes of ``result.npz``) and ``arrays`` (each key's shape and
     dtype), written with ``indent=2, sort_keys=True``.
 
-Both files are staged as temporary files in the target directory and flushed to disk, then
-renamed into place, ``result.npz`` first. A failed save removes its temporary files. A
-failure before the first rename leaves an earlier result in the directory as it was; one
-between the two renames leaves the new ``result.npz`` beside the old ``metadata.json``, which
-:meth:`~SimulationResult.load` rejects by its checksum. ``load`` verifies the checksum, the
+The folder is written as one unit (:func:`arbitrary_time.files.publish_directory`): both
+files, plus any the caller adds (the CLI adds ``config.toml`` and ``summary.json``), go into a
+fresh hidden sibling folder that then replaces the target in one atomic rename, so a failure,
+signal or kill at any point leaves either the complete earlier result or the complete new one.
+Files are read through :func:`arbitrary_time.files.read_bytes_bounded` (regular files only,
+size-bounded). ``load`` verifies the checksum, the
 listing and the content, so a truncated, altered or mismatched pair of files raises
 :class:`~arbitrary_time.exceptions.CorruptResultError` and never yields wrong arrays.
 ``metadata.json`` itself carries no checksum: an edit that leaves it valid (a user field, or
@@ -24,16 +25,13 @@ another valid ``status``) is not detected.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import hashlib
 import io
 import json
 import math
-import os
 import re
 import struct
-import tempfile
 import zipfile
 from pathlib import Path
 from types import MappingProxyType
@@ -41,9 +39,16 @@ from typing import Any, KeysView, Mapping
 
 import numpy as np
 
-from .exceptions import ArbitraryTimeError, ConfigError, CorruptResultError, ResultIOError
+from .exceptions import ArbitraryTimeError, ConfigError, CorruptResultError, InputFileError
+from .files import (
+    output_lock,
+    path_problem,
+    publish_directory,
+    read_bytes_bounded,
+    resolve_published,
+)
 
-STATUSES = ("completed", "diverged", "interrupted")
+STATUSES = ("completed", "diverged", "interrupted", "terminated")
 REQUIRED_KEYS = ("t", "q", "dq", "q_d", "q_r", "dq_r", "tau", "tau_ext", "tau_ext_hat")
 
 SCHEMA = "arbitrary-time/result"
@@ -54,6 +59,9 @@ SCHEMA_VERSION = 2
 READABLE_SCHEMA_VERSIONS = (1, 2)
 RESULT_FILE = "result.npz"
 METADATA_FILE = "metadata.json"
+RUN_FILES = frozenset({RESULT_FILE, METADATA_FILE, "config.toml", "summary.json"})
+MAX_METADATA_BYTES = 64 * 2**20
+MAX_RESULT_BYTES = 4 * 2**30
 
 _RESERVED_FIELDS = ("schema", "schema_version", "status", "result_sha256", "arrays")
 _DTYPE_KINDS = "biuf"
@@ -69,16 +77,6 @@ _HEADER_READERS = {
 # Exceptions zipfile and numpy raise on malformed in-memory archives (no file system involved).
 _ARCHIVE_ERRORS = (zipfile.BadZipFile, EOFError, OSError, ValueError, NotImplementedError,
                    RuntimeError, struct.error, OverflowError)
-
-
-def _current_umask() -> int:
-    """Return the process umask (reading it requires setting it, so it is restored at once)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_FILE_MODE = 0o666 & ~_current_umask()
 
 
 class SimulationResult:
@@ -157,14 +155,16 @@ class SimulationResult:
         """Return a short summary: status and array names."""
         return f"SimulationResult(status={self._status!r}, keys={sorted(self._arrays)})"
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``result.npz`` and ``metadata.json`` into ``directory`` (created if needed).
+    def save(self, directory: str | Path, extra: Mapping[str, bytes] | None = None) -> Path:
+        """Make ``directory`` hold ``result.npz``, ``metadata.json`` and ``extra``, as one unit.
 
-        Existing files of an earlier result are replaced only once both new files are fully
-        on disk.
+        An earlier result in ``directory`` is replaced only once every new file is on disk,
+        in one rename; until then the folder holds the complete earlier result.
 
         Args:
-            directory: target directory.
+            directory: target folder (created if needed); it may hold only an earlier run's
+                files.
+            extra: more files to write in the same unit, {file name: bytes}.
 
         Returns:
             The directory as a Path.
@@ -172,19 +172,26 @@ class SimulationResult:
         Raises:
             ConfigError: the arrays are not a valid recording (non-finite values, missing or
                 non-increasing ``t``, time series of the wrong length); nothing is written.
+            OutputError: the folder holds files that are not a run's, or is not a folder.
+            OutputLocked: another process is writing the folder.
             ResultIOError: the file system refused (read-only, full, path is a file, ...).
         """
         directory = Path(directory)
-        _check_content(self._arrays, ConfigError, str(directory))
+        contents = {**self.files(str(directory)), **dict(extra or {})}
+        with output_lock(directory):
+            publish_directory(directory, contents, replaceable=RUN_FILES)
+        return directory
+
+    def files(self, where: str = "result") -> dict[str, bytes]:
+        """The bytes of ``result.npz`` and ``metadata.json``, as :meth:`save` writes them.
+
+        Raises:
+            ConfigError: the arrays are not a valid recording (see :meth:`save`).
+        """
+        _check_content(self._arrays, ConfigError, where)
         payload = _npz_bytes(self._arrays)
         header = self._metadata_document(hashlib.sha256(payload).hexdigest())
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            _replace_files(directory, {RESULT_FILE: payload, METADATA_FILE: header})
-        except OSError as exc:
-            raise ResultIOError(f"cannot save result: {exc.strerror or exc}",
-                                str(directory)) from exc
-        return directory
+        return {RESULT_FILE: payload, METADATA_FILE: header}
 
     @classmethod
     def load(cls, directory: str | Path) -> SimulationResult:
@@ -199,13 +206,18 @@ class SimulationResult:
         Raises:
             CorruptResultError: a file is missing, truncated, altered, of another schema or
                 holds pickled objects or invalid content; the message names the file.
-            ResultIOError: the file system refused to read.
+            InputFileError: the folder is missing or not a folder.
         """
-        directory = Path(directory)
+        directory = resolve_published(Path(directory))
+        if not directory.is_dir():
+            exists = directory.exists()  # a file, FIFO, device: not a folder
+            raise InputFileError("the result folder is not a folder" if exists else
+                                 path_problem(directory, "the result folder"), str(directory))
         json_path, npz_path = directory / METADATA_FILE, directory / RESULT_FILE
-        document = _parse_metadata(_read_bytes(json_path), str(json_path))
+        document = _parse_metadata(_read_file(json_path, MAX_METADATA_BYTES),
+                                   str(json_path))
         listing = _parse_listing(document["arrays"], str(json_path))
-        payload = _read_bytes(npz_path)
+        payload = _read_file(npz_path, MAX_RESULT_BYTES)
         if hashlib.sha256(payload).hexdigest() != document["result_sha256"]:
             raise CorruptResultError(
                 f"checksum mismatch: the file is not the one {METADATA_FILE} describes",
@@ -292,60 +304,11 @@ def _npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
-def _replace_files(directory: Path, contents: Mapping[str, bytes]) -> None:
-    """Stage every file on disk, then rename each into place in order; clean up on failure."""
-    staged: list[tuple[Path, Path]] = []
-    try:
-        for name, data in contents.items():
-            staged.append((_stage(directory, name, data), directory / name))
-        for temporary, final in staged:
-            os.replace(temporary, final)
-        _fsync_directory(directory)
-    finally:
-        for temporary, _ in staged:
-            with contextlib.suppress(OSError):
-                temporary.unlink(missing_ok=True)
-
-
-def _stage(directory: Path, name: str, data: bytes) -> Path:
-    """Write ``data`` to a new temporary file in ``directory``, flushed to disk."""
-    handle = tempfile.NamedTemporaryFile(dir=directory, prefix=f".{name}.", suffix=".tmp",
-                                         delete=False)
-    try:
-        with handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(handle.name, _FILE_MODE)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(handle.name)
-        raise
-    return Path(handle.name)
-
-
-def _fsync_directory(directory: Path) -> None:
-    """Flush the directory entry so the renames survive a power loss (POSIX only)."""
-    if os.name != "posix":
-        return
-    descriptor = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(descriptor)
-    finally:
-        os.close(descriptor)
-
-
-def _read_bytes(path: Path) -> bytes:
-    """Return the file's bytes; a missing file in an existing directory means corruption."""
-    try:
-        return path.read_bytes()
-    except FileNotFoundError as exc:
-        if path.parent.is_dir():
-            raise CorruptResultError("file is missing; the result is incomplete",
-                                     str(path)) from exc
-        raise ResultIOError("no such result directory", str(path.parent)) from exc
-    except OSError as exc:
-        raise ResultIOError(f"cannot read: {exc.strerror or exc}", str(path)) from exc
+def _read_file(path: Path, limit: int) -> bytes:
+    """The bytes of one file of a result; missing, special or oversized files are corruption."""
+    if not path.exists() and not path.is_symlink():
+        raise CorruptResultError("file is missing; the result is incomplete", str(path))
+    return read_bytes_bounded(path, limit, path.name, CorruptResultError)
 
 
 def _reject_constant(name: str) -> Any:

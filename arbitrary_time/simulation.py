@@ -12,7 +12,9 @@ One control step k at :math:`t_k = k h`, as a digital controller runs it:
 
 from __future__ import annotations
 
+import math
 import platform
+import signal
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -25,6 +27,7 @@ from .config import SimulationConfig
 from .controllers import AdmittanceModel, Controller, make_controller
 from .environments import Environment, make_environment
 from .exceptions import (
+    EXIT_INTERRUPTED,
     ConfigError,
     ModelLoadError,
     ParameterError,
@@ -41,6 +44,9 @@ from .signals import Signals
 
 DIVERGENCE_LIMIT = 1e10
 REFERENCE_CHUNK = 4096  # control steps of reference sampled at once
+MAX_CONTROL_STEPS = 10**9  # about 8 h of a 7-joint arm at 30 µs per step
+MAX_SUBSTEPS = 10_000  # plant steps per control period
+MAX_RECORDING_BYTES = 512 * 2**20  # the recording buffers held in memory during a run
 ProgressCallback = Callable[[int, int], None]
 
 
@@ -92,12 +98,17 @@ class Simulator:
         self.observer, self.controller, self.admittance = observer, controller, admittance
         self.environment, self.reference = environment, reference
         self.h = float(control_period)
+        if model.nv == 0:
+            raise ConfigError("every joint is locked (nv = 0): there is nothing to control",
+                              "config.lock")
         self.n_sub = substeps(self.h, plant_step)
-        self.plant = Plant(model, environment, integrator, self.h / self.n_sub)
-        self.n_steps = max(1, int(round(duration / self.h)))
+        if self.n_sub > MAX_SUBSTEPS:
+            raise ParameterError("plant_step", plant_step,
+                                 f"at most {MAX_SUBSTEPS} plant steps per control period "
+                                 f"(this gives {self.n_sub:.3g}); raise --plant-step", "config")
+        self.n_steps = _control_steps(duration, self.h)
         self.record_every = record_every or max(1, int(round(1e-3 / self.h)))
-        self.t = np.arange(self.n_steps) * self.h
-        self.q0 = np.array(q0 if q0 is not None else reference.sample(self.t[:1])[0][0],
+        self.q0 = np.array(q0 if q0 is not None else reference.sample(np.zeros(1))[0][0],
                            dtype=float)
         self.dq0 = np.array(dq0 if dq0 is not None else np.zeros(model.nv), dtype=float)
         if self.q0.shape != (model.nq,) or self.dq0.shape != (model.nv,):
@@ -120,6 +131,25 @@ class Simulator:
             names |= set(sig.recorded)
         self._blocks = blocks
         self._recorded = (self.sim, *blocks.values())  # the order of the record buffers
+        self._check_recording_size()
+        self.plant = Plant(model, environment, integrator, self.h / self.n_sub)
+
+    @property
+    def n_records(self) -> int:
+        """Samples the run records: one every ``record_every`` control steps."""
+        return (self.n_steps + self.record_every - 1) // self.record_every
+
+    def _check_recording_size(self) -> None:
+        """Refuse a run whose recording buffers would exceed :data:`MAX_RECORDING_BYTES`."""
+        columns = sum(sig.recorded_columns().size for sig in self._recorded)
+        needed = self.n_records * columns * 8
+        if needed > MAX_RECORDING_BYTES:
+            every = math.ceil(self.record_every * needed / MAX_RECORDING_BYTES)
+            raise ConfigError(
+                f"recording {self.n_records} samples of {columns} values needs "
+                f"{needed / 2**20:.0f} MiB, above the {MAX_RECORDING_BYTES // 2**20} MiB "
+                f"limit; record fewer samples with --record-every {every} (or shorten "
+                f"--duration)", "config.record_every")
 
     # ------------------------------------------------------------------------------------
     def run(self, progress: ProgressCallback | None = None,
@@ -141,9 +171,8 @@ class Simulator:
         q_meas, dq_meas = (np.zeros(nq), np.zeros(nv)) if noisy else (q, dq)
         limit = self.torque_limit
         oracle = obs.reads_true_torque
-        t_all = self.t
         every = self.record_every
-        n_rec = (self.n_steps + every - 1) // every
+        n_rec = self.n_records
         sources = tuple(sig.data for sig in self._recorded)
         columns = tuple(sig.recorded_columns() for sig in self._recorded)
         records = tuple(np.zeros((n_rec, c.size)) for c in columns)
@@ -170,7 +199,7 @@ class Simulator:
         try:
             self._reset(q, dq)
             for k in range(self.n_steps):
-                t = k * h  # equals t_all[k] exactly
+                t = k * h
                 if faulty:
                     injector.before_environment(k)
                 if noisy:
@@ -184,7 +213,8 @@ class Simulator:
                     obs_step(q_meas, dq_meas, tau, M, C, G, oracle_tau_ext)
                 j = k % REFERENCE_CHUNK
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
-                    q_d, dq_d, ddq_d = self.reference.sample(t_all[k:k + REFERENCE_CHUNK])
+                    chunk = np.arange(k, min(k + REFERENCE_CHUNK, self.n_steps)) * h
+                    q_d, dq_d, ddq_d = self.reference.sample(chunk)
                 adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
                 ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
                 if limit is not None and _saturate(tau, limit):
@@ -204,10 +234,14 @@ class Simulator:
         except SimulationDiverged as exc:
             exc.result = self._result(records, rec, "diverged", saturated, wall, k)
             raise
-        except KeyboardInterrupt:
-            result = self._result(records, rec, "interrupted", saturated, wall, k)
-            raise SimulationInterrupted("interrupted", f"step {k}, t = {k * h:.6g} s",
-                                        result) from None
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (TerminationSignal)
+            signum = getattr(exc, "signum", None)
+            status = "interrupted" if signum is None else "terminated"
+            result = self._result(records, rec, status, saturated, wall, k)
+            what = "interrupted" if signum is None else \
+                f"terminated by {signal.Signals(signum).name}"
+            raise SimulationInterrupted(what, f"step {k}, t = {k * h:.6g} s", result,
+                                        getattr(exc, "exit_code", EXIT_INTERRUPTED)) from None
         if progress is not None:
             progress(self.n_steps, self.n_steps)
         return self._result(records, rec, "completed", saturated, wall, self.n_steps)
@@ -245,8 +279,12 @@ class Simulator:
         """The result of the ``n`` recorded samples; ``completed`` control steps were run."""
         every = self.record_every
         idx = np.arange(n) * every
-        q_d, dq_d, _ = self.reference.sample(self.t[idx])
-        arrays: dict[str, np.ndarray] = {"t": self.t[idx], "q_d": q_d, "dq_d": dq_d}
+        t = idx * self.h
+        if n:
+            q_d, dq_d, _ = self.reference.sample(t)
+        else:  # diverged at step 0: a valid recording with no samples
+            q_d, dq_d = np.zeros((0, self.model.nq)), np.zeros((0, self.model.nv))
+        arrays: dict[str, np.ndarray] = {"t": t, "q_d": q_d, "dq_d": dq_d}
         for sig, buf in zip(self._recorded, records):
             arrays.update(sig.split(buf[:n]))
         meta = dict(self.metadata)
@@ -362,6 +400,22 @@ def robot_from_metadata(metadata: dict[str, Any]) -> RobotModel:
                       strict=bool(load.get("strict", False)),
                       repair_inertia=bool(load.get("repair_inertia", False)),
                       package_dirs=load.get("package_dirs") or ())
+
+
+def _control_steps(duration: float, h: float) -> int:
+    """round(duration / h), refused unless it is at least 2 and at most MAX_CONTROL_STEPS."""
+    ratio = duration / h
+    if not math.isfinite(ratio) or ratio > MAX_CONTROL_STEPS:
+        raise ParameterError("duration", duration,
+                             f"at most {MAX_CONTROL_STEPS:.0e} control periods of {h:g} s "
+                             f"(this needs {ratio:.3g}); shorten --duration or raise "
+                             f"--control-period", "config")
+    n = int(round(ratio))
+    if n < 2:
+        raise ParameterError("duration", duration,
+                             f"at least two control periods (2 x {h:g} s); lengthen "
+                             f"--duration or shorten --control-period", "config")
+    return n
 
 
 def _torque_limit(config: SimulationConfig, model: RobotModel) -> np.ndarray | None:

@@ -43,7 +43,8 @@ from xml.parsers import expat
 
 import numpy as np
 
-from .exceptions import URDFValidationError
+from .exceptions import InputFileError, URDFValidationError
+from .files import read_bytes_bounded
 
 MAX_FILE_BYTES = 10 * 1024 * 1024
 """Largest URDF accepted [bytes]: real ones are well below 1 MB, and expat reads a giant token at
@@ -313,14 +314,9 @@ IN_MEMORY = "<urdf string>"
 def _read_file(path: Path, checker: _Checker) -> bytes:
     """The file's bytes, refusing missing, huge, empty and non-UTF-8 files."""
     try:
-        if not path.is_file():
-            checker.fail("URDF file not found (or not a regular file)")
-        if path.stat().st_size > MAX_FILE_BYTES:
-            checker.fail(f"file is larger than {MAX_FILE_BYTES // 2**20} MB; refusing to parse it")
-        with path.open("rb") as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        checker.fail(f"cannot read the file: {exc.strerror or exc}")
+        data = read_bytes_bounded(path, MAX_FILE_BYTES, "URDF file")
+    except InputFileError as exc:
+        checker.fail(exc.what)
     return _check_bytes(data, checker)
 
 

@@ -230,7 +230,7 @@ def test_saved_config_reproduces_the_run(tmp_path, capsys):
     (["--robot", "twolink", "--environment", "contact", "--env-param", "frame='nowhere'"],
      EXIT_BAD_INPUT, "frame"),
     (["check"], EXIT_USAGE, "required"),
-    (["replay", "/no/such/dir"], EXIT_IO, "/no/such/dir"),
+    (["replay", "/no/such/dir"], EXIT_BAD_INPUT, "/no/such/dir"),
 ])
 def test_bad_input_gives_one_line_and_its_code(args, code, needle, tmp_path, capsys):
     got, _, err = run_cli([*args, *(["--out", str(tmp_path / "o")] if args[0] != "replay"

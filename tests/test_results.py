@@ -18,11 +18,14 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from arbitrary_time import results
+from arbitrary_time import files, results
 from arbitrary_time.exceptions import (
+    EXIT_BAD_INPUT,
     EXIT_IO,
     ConfigError,
     CorruptResultError,
+    InputFileError,
+    OutputError,
     ResultIOError,
 )
 from arbitrary_time.results import (
@@ -215,7 +218,7 @@ def test_round_trip_is_bit_exact(tmp_path: Path, status: str) -> None:
 
 
 def test_file_format(saved: Path) -> None:
-    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE}
+    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE, files.MANIFEST}
     text = (saved / METADATA_FILE).read_text()
     document = json.loads(text)
     assert text == json.dumps(document, indent=2, sort_keys=True) + "\n"
@@ -256,7 +259,7 @@ def test_overwrite_replaces_an_earlier_result(saved: Path) -> None:
     SimulationResult({"t": np.array([0.0, 1.0])}, {"run": 2}, "interrupted").save(saved)
     loaded = SimulationResult.load(saved)
     assert (loaded.n_samples, loaded.metadata, loaded.status) == (2, {"run": 2}, "interrupted")
-    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE}
+    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE, files.MANIFEST}
 
 
 def test_stale_temporary_files_are_ignored(saved: Path) -> None:
@@ -511,36 +514,55 @@ def test_raw_errors_are_chained(saved: Path) -> None:
     assert isinstance(info.value.__cause__, json.JSONDecodeError)
 
 
-# --- file-system failures --------------------------------------------------------------------
+# --- file-system failures, signals and kills at every step of a save ------------------------
+
+
+class _Killed(BaseException):
+    """Stands for a signal or kill arriving at one point of a save."""
 
 
 def _failing(original: Callable[..., Any], code: int, after: int = 0) -> Callable[..., Any]:
-    """Return a wrapper of ``original`` that lets ``after`` calls through, then raises OSError."""
+    """Return a wrapper of ``original`` whose call number ``after`` (from 0) raises OSError
+    (once: the cleanup that follows, e.g. removing files, succeeds as it would on a full disk).
+    """
     calls = []
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         calls.append(args)
-        if len(calls) > after:
+        if len(calls) == after + 1:
             raise OSError(code, os.strerror(code))
         return original(*args, **kwargs)
     return wrapper
 
 
 def _assert_intact(directory: Path, before: dict[str, bytes]) -> None:
-    assert _files(directory) == before, "old files unchanged and no temporary files left"
+    assert _files(directory) == before, "old files unchanged"
     assert SimulationResult.load(directory).metadata == _metadata()
+    assert _leftovers(directory) == [], "no temporary files or folders left"
+
+
+def _leftovers(directory: Path) -> list[str]:
+    return sorted(p.name for p in directory.parent.iterdir()
+                  if p.name.startswith(f".{directory.name}.") and not p.name.endswith(".lock"))
 
 
 def _second_result() -> SimulationResult:
     return SimulationResult({"t": np.array([0.0, 1.0])}, {"run": 2})
 
 
+# every OS call a save makes on its way to the switch, and the switch itself
+SAVE_STEPS = [("open", 0), ("open", 1), ("open", 2), ("open", 3), ("open", 4), ("write", 0),
+              ("write", 1), ("write", 2), ("fsync", 0), ("fsync", 3), ("fsync", 4),
+              ("fsync", 1), ("fsync", 2), ("rename", 0), ("rename", 1),
+              ("_exchange", 0)]
+
+
 @pytest.mark.parametrize("target, code, after", [
     ("fsync", errno.ENOSPC, 0),   # disk full while flushing result.npz
     ("fsync", errno.ENOSPC, 1),   # ... or metadata.json, after result.npz was staged
     ("fsync", errno.EIO, 0),
-    ("replace", errno.ENOSPC, 0),
-    ("replace", errno.EROFS, 0),
+    ("write", errno.ENOSPC, 1),
+    ("open", errno.EROFS, 2),     # opens 0 and 1: the lock file and the old manifest
 ])
 def test_failed_save_leaves_earlier_result_intact(saved: Path, monkeypatch: pytest.MonkeyPatch,
                                                   target: str, code: int, after: int) -> None:
@@ -555,13 +577,83 @@ def test_failed_save_leaves_earlier_result_intact(saved: Path, monkeypatch: pyte
     _assert_intact(saved, before)
 
 
+def _kill_at(monkeypatch: pytest.MonkeyPatch, name: str, after: int) -> None:
+    """Raise _Killed at call number ``after`` of os.<name> (or files.<name>) and skip every
+    cleanup, as a kill -9 would.
+    """
+    owner = files if name.startswith("_") else os
+    original = getattr(owner, name)
+    calls = []
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        calls.append(args)
+        if len(calls) > after:
+            raise _Killed(name)
+        return original(*args, **kwargs)
+    monkeypatch.setattr(owner, name, wrapper)
+    monkeypatch.setattr(files.shutil, "rmtree", lambda *a, **k: None)
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["exchange", "two-renames"])
+@pytest.mark.parametrize("name, after", SAVE_STEPS)
+def test_kill_at_each_step_leaves_old_or_new_complete(saved: Path, monkeypatch: pytest.MonkeyPatch,
+                                                      name: str, after: int,
+                                                      exchange: bool) -> None:
+    """A kill anywhere in a save leaves the complete old or complete new result, the loader
+    finds it, and the next save removes what the killed one left.
+    """
+    if not exchange:
+        monkeypatch.setattr(files, "_exchange", lambda a, b: False)
+    before = _files(saved)
+    with monkeypatch.context() as patch:
+        _kill_at(patch, name, after)
+        try:
+            _second_result().save(saved)
+        except _Killed:
+            pass
+    loaded = SimulationResult.load(saved)
+    assert loaded.metadata in (_metadata(), {"run": 2})
+    if loaded.metadata == _metadata():
+        assert _files(files.resolve_published(saved)) == before
+    third = SimulationResult({"t": np.array([0.0, 1.0, 2.0])}, {"run": 3})
+    third.save(saved)
+    assert SimulationResult.load(saved).metadata == {"run": 3}
+    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE, files.MANIFEST}
+    assert _leftovers(saved) == []
+
+
+def test_kill_9_during_saves_never_loses_the_result(tmp_path: Path) -> None:
+    """A real process saving in a loop, killed with SIGKILL at random moments."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    _result().save(out)
+    script = (f"import numpy as np\nfrom arbitrary_time.results import SimulationResult\n"
+              f"r = SimulationResult({{'t': np.arange(20000.0)}}, {{'run': 2}})\n"
+              f"print('ready', flush=True)\nwhile True:\n    r.save({str(out)!r})\n")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, env=env)
+        assert proc.stdout.readline() == b"ready\n"
+        time.sleep(float(rng.uniform(0.0, 0.2)))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
+        assert SimulationResult.load(out).metadata in (_metadata(), {"run": 2})
+    SimulationResult({"t": np.array([0.0, 1.0])}, {"run": 3}).save(out)
+    assert _leftovers(out) == []
+
+
 def test_unwritable_directory(saved: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     before = _files(saved)
 
     def refuse(*args: Any, **kwargs: Any) -> Any:
         raise PermissionError(errno.EACCES, "Permission denied", str(saved))
 
-    monkeypatch.setattr(results.tempfile, "NamedTemporaryFile", refuse)
+    monkeypatch.setattr(files.tempfile, "mkdtemp", refuse)
     with pytest.raises(ResultIOError, match="Permission denied"):
         _second_result().save(saved)
     monkeypatch.undo()
@@ -571,47 +663,86 @@ def test_unwritable_directory(saved: Path, monkeypatch: pytest.MonkeyPatch) -> N
 @pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root ignores chmod")
 def test_read_only_directory(saved: Path) -> None:
     before = _files(saved)
-    saved.chmod(0o500)
+    saved.parent.chmod(0o500)
     try:
         with pytest.raises(ResultIOError):
             _second_result().save(saved)
     finally:
-        saved.chmod(0o700)
+        saved.parent.chmod(0o700)
     _assert_intact(saved, before)
-
-
-def test_failure_between_the_renames_is_detected(saved: Path,
-                                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(os, "replace", _failing(os.replace, errno.EIO, after=1))
-    with pytest.raises(ResultIOError):
-        _second_result().save(saved)
-    monkeypatch.undo()
-    assert set(_files(saved)) == {RESULT_FILE, METADATA_FILE}
-    with pytest.raises(CorruptResultError, match="checksum mismatch"):
-        SimulationResult.load(saved)
 
 
 @pytest.mark.parametrize("relative", ["file", "file/sub"])
 def test_save_onto_a_file(tmp_path: Path, relative: str) -> None:
     (tmp_path / "file").write_bytes(b"keep me")
-    with pytest.raises(ResultIOError) as info:
+    with pytest.raises((ResultIOError, OutputError)) as info:
         _result().save(tmp_path / relative)
     assert str(tmp_path / "file") in str(info.value)
     assert (tmp_path / "file").read_bytes() == b"keep me"
-    assert list(tmp_path.iterdir()) == [tmp_path / "file"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != ".file.lock") == ["file"]
 
 
-def test_load_file_system_errors(tmp_path: Path, saved: Path,
-                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    with pytest.raises(ResultIOError, match="no such result directory"):
+def test_save_never_swaps_away_a_folder_with_other_files(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="notes.txt"):
+        _result().save(tmp_path)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_concurrent_save_is_refused(saved: Path) -> None:
+    before = _files(saved)
+    with files.output_lock(saved):  # held by this process: a second process is refused
+        import subprocess
+        import sys
+
+        script = ("import numpy as np, sys\nfrom arbitrary_time.results import SimulationResult"
+                  "\nfrom arbitrary_time.exceptions import OutputLocked\ntry:\n"
+                  f"    SimulationResult({{'t': np.arange(2.0)}}, {{}}).save({str(saved)!r})\n"
+                  "except OutputLocked as e:\n    print(e.exit_code, e.what)\n")
+        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              env=env, timeout=60, check=True)
+    assert done.stdout.startswith(f"{EXIT_IO} another run is writing"), done.stdout
+    assert _files(saved) == before
+
+
+def test_load_refuses_missing_and_special_paths(tmp_path: Path, saved: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(InputFileError, match="not found") as info:
         SimulationResult.load(tmp_path / "absent")
+    assert info.value.exit_code == EXIT_BAD_INPUT
     (tmp_path / "file").write_bytes(b"")
-    with pytest.raises(ResultIOError):
+    with pytest.raises(InputFileError, match="not a folder"):
         SimulationResult.load(tmp_path / "file")
-    monkeypatch.setattr(Path, "read_bytes", _failing(Path.read_bytes, errno.EIO))
-    with pytest.raises(ResultIOError, match=os.strerror(errno.EIO)) as info:
+    monkeypatch.setattr(os, "read", _failing(os.read, errno.EIO))
+    with pytest.raises(CorruptResultError, match=os.strerror(errno.EIO)) as info:
         SimulationResult.load(saved)
     assert str(saved / METADATA_FILE) in str(info.value)
+
+
+@pytest.mark.parametrize("name", [RESULT_FILE, METADATA_FILE])
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero", "folder", "symlink_loop", "huge"])
+def test_special_files_in_a_result_are_refused(saved: Path, name: str, kind: str,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """A FIFO never blocks, /dev/zero is never read, a folder or loop is bad input (3)."""
+    path = saved / name
+    path.unlink()
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "dev_zero":
+        path.symlink_to("/dev/zero")
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "symlink_loop":
+        path.symlink_to(path.name)
+    else:
+        path.write_bytes(b"")
+        os.truncate(path, 2**40)  # sparse: a terabyte that takes no disk
+        monkeypatch.setattr(results, "MAX_RESULT_BYTES", 2**30)
+    with pytest.raises(CorruptResultError) as info:
+        SimulationResult.load(saved)
+    assert info.value.exit_code == EXIT_BAD_INPUT
+    assert str(path) in str(info.value)
 
 
 def test_version_1_recordings_still_load_and_newer_ones_are_refused(saved: Path) -> None:

@@ -8,6 +8,7 @@ the figure title.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -20,6 +21,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.axes_grid1.inset_locator import inset_axes  # noqa: E402
 
 from .. import metrics  # noqa: E402
+from ..files import atomic_write  # noqa: E402
 from ..functions import settling_time_bound  # noqa: E402
 from ..results import SimulationResult  # noqa: E402
 from ..robots import ROBOTS  # noqa: E402
@@ -122,9 +124,10 @@ def _inset_style(inset) -> None:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=DPI, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
-    return path
+    return atomic_write(path, buffer.getvalue())
 
 
 def _bound_of(result: SimulationResult, quantity: str) -> float | None:

@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from ..files import atomic_write
 from ..provenance import describe_revision
 
 VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
@@ -18,7 +19,7 @@ VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
 
 def write_metrics(metrics: Mapping[str, Any], path: Path) -> Path:
     """Write ``metrics`` as indented JSON (NaN and infinity refused)."""
-    path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    atomic_write(path, json.dumps(metrics, indent=2, allow_nan=False) + "\n")
     return path
 
 
@@ -27,7 +28,7 @@ def write_report(metrics: Mapping[str, Any], path: Path) -> Path:
     sections = (_header, _conventions, _claims, _failures, _parameters, _runs, _sweep,
                 _robots, _scalar, _figures)
     text = "\n".join(line for section in sections for line in section(metrics))
-    path.write_text(text + "\n", encoding="utf-8")
+    atomic_write(path, text + "\n")
     return path
 
 

@@ -12,8 +12,8 @@ with warnings.catch_warnings():  # meshcat's server module imports a deprecated 
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat  # noqa: F401
 
-from .html import write_html  # noqa: E402
+from .html import replay_html, write_html  # noqa: E402
 from .live import LiveViewer, replay_live  # noqa: E402
 from .scene import RobotScene  # noqa: E402
 
-__all__ = ["LiveViewer", "RobotScene", "replay_live", "write_html"]
+__all__ = ["LiveViewer", "RobotScene", "replay_html", "replay_live", "write_html"]

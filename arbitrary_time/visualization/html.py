@@ -12,13 +12,13 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import umsgpack
 
 from ..exceptions import ParameterError, ResultIOError
+from ..files import atomic_write
 from ..model import RobotModel
 from .animation import ForceMap, Playback, frame_indices
 from .live import VIEWER_JS
@@ -115,18 +115,16 @@ def render_html(commands: list[Command], title: str,
                            notes_display="block" if notes else "none")
 
 
-def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray, *,
-               q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
-               plane: tuple[np.ndarray, np.ndarray] | None = None,
-               max_frames: int = 600) -> Path:
-    """Write one self-contained HTML file that plays the trajectory offline, looping.
+def replay_html(model: RobotModel, t: np.ndarray, q: np.ndarray, *,
+                q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
+                plane: tuple[np.ndarray, np.ndarray] | None = None,
+                max_frames: int = 600) -> str:
+    """The text of one self-contained HTML file that plays the trajectory offline, looping.
 
     The trajectory is downsampled to at most ``FPS`` keys per second of recorded time and
-    ``max_frames`` keys in all; the browser interpolates between keys. The file is written
-    atomically (a temporary file in the same folder, then ``os.replace``).
+    ``max_frames`` keys in all; the browser interpolates between keys.
 
     Args:
-        path: the HTML file to write.
         model: the robot.
         t: sample times, shape (N,) [s].
         q: configurations, shape (N, nq).
@@ -135,6 +133,27 @@ def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray
         plane: (point [m], normal) of a contact plane drawn as a translucent slab.
         max_frames: most animation keys, >= 2.
 
+    Raises:
+        ParameterError: bad shapes or max_frames.
+    """
+    if int(max_frames) != max_frames or max_frames < 2:
+        raise ParameterError("max_frames", max_frames, "an integer >= 2")
+    scene = RobotScene(model)
+    playback = Playback(scene, t, q, q_ghost=q_ghost, forces=forces, plane=plane)
+    indices = frame_indices(playback.t, fps=FPS, max_frames=int(max_frames))
+    commands = playback.setup_commands()
+    if indices.size > 1:
+        commands.append(playback.animation_command(indices))
+    return render_html(commands, f"{model.name}: arbitrary-time replay",
+                       scene.fallback_commands(), scene.substitutes)
+
+
+def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray, *,
+               q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
+               plane: tuple[np.ndarray, np.ndarray] | None = None,
+               max_frames: int = 600) -> Path:
+    """Write :func:`replay_html` to ``path`` atomically (:func:`arbitrary_time.files.atomic_write`).
+
     Returns:
         The path written.
 
@@ -142,32 +161,6 @@ def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray
         ParameterError: bad shapes or max_frames.
         ResultIOError: the file cannot be written.
     """
-    if int(max_frames) != max_frames or max_frames < 2:
-        raise ParameterError("max_frames", max_frames, "an integer >= 2")
-    path = Path(path)
-    scene = RobotScene(model)
-    playback = Playback(scene, t, q, q_ghost=q_ghost, forces=forces, plane=plane)
-    indices = frame_indices(playback.t, fps=FPS, max_frames=int(max_frames))
-    commands = playback.setup_commands()
-    if indices.size > 1:
-        commands.append(playback.animation_command(indices))
-    text = render_html(commands, f"{model.name}: arbitrary-time replay",
-                       scene.fallback_commands(), scene.substitutes)
-    _write_atomic(path, text)
-    return path
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary sibling of ``path``, then rename it over ``path``.
-
-    Raises:
-        ResultIOError: the folder is missing or not writable, or the disk is full.
-    """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ResultIOError(f"cannot write the HTML file: {exc.strerror or exc}",
-                            str(path)) from exc
+    text = replay_html(model, t, q, q_ghost=q_ghost, forces=forces, plane=plane,
+                       max_frames=max_frames)
+    return atomic_write(path, text)
