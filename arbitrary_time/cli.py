@@ -275,14 +275,14 @@ def _save_run(result, config, model, out: Path, html: str | None,
     summary["inertia_repairs"] = [r["link"] for r in robot.get("repairs", [])]
     extra = {"config.toml": to_toml(config).encode(),
              "summary.json": (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
-    page = _html_page(result, model) if html else None
-    if html_inside:
+    page = _html_page(result, model) if html and result.n_samples else None  # 0: nothing to show
+    if page is not None and html_inside:
         extra[html_inside] = page.encode("utf-8")
     result.save(out, extra)
-    if html and not html_inside:
+    if page is not None and not html_inside:
         from .files import atomic_write
 
-        atomic_write(html, page)
+        atomic_write(str(html), page)
     return summary
 
 

@@ -93,4 +93,4 @@ def _field(mapping: dict[str, Any], key: str, kind: type, where: str, prefix: st
     return value
 
 
-_KIND_NAMES = {dict: "JSON object", str: "string", list: "list"}
+_KIND_NAMES: dict[type, str] = {dict: "JSON object", str: "string", list: "list"}

@@ -166,34 +166,50 @@ def test_oversized_config_is_refused(tmp_path: Path, capsys) -> None:
 
 
 # --- 3/4. concurrent runs and signals with real processes ---------------------------------------
-def start_run(out: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "arbitrary_time", "run", "--robot",
-                             "twolink", "--duration", "1000", "--record-every", "100",
-                             "--out", str(out), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=ENV, text=True)
+class Run:
+    """A long ``atc-sim run`` in a real process, its stderr in a file."""
 
+    def __init__(self, out: Path, log: Path) -> None:
+        self.log = log
+        with log.open("w") as err:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "arbitrary_time", "run", "--robot", "twolink",
+                 "--duration", "1000", "--record-every", "100", "--out", str(out)],
+                stdout=subprocess.DEVNULL, stderr=err, env=ENV)
 
-def wait_until_simulating(proc: subprocess.Popen) -> None:
-    """Block until the run prints its first progress line (the loop has started)."""
-    line = proc.stderr.readline()
-    assert line.startswith("simulating"), line + proc.stderr.read()
+    def wait_until_stepping(self) -> None:
+        """Block until the progress bar counts steps (the loop runs)."""
+        deadline = time.monotonic() + 120
+        stepping = re.compile(r"simulating twolink:.*\| *[1-9]")
+        while not stepping.search(self.log.read_text()):
+            assert time.monotonic() < deadline and self.proc.poll() is None, self.log.read_text()
+            time.sleep(0.2)
+
+    def stop(self, signum: int) -> str:
+        self.proc.send_signal(signum)
+        self.proc.wait(timeout=120)
+        return self.log.read_text()
+
+    def __enter__(self) -> Run:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGTERM, EXIT_TERMINATED),
                                           (signal.SIGHUP, EXIT_HANGUP)])
 def test_signal_saves_a_partial_result(tmp_path: Path, signum: int, code: int) -> None:
     out = tmp_path / "run"
-    proc = start_run(out)
-    try:
-        wait_until_simulating(proc)
-        time.sleep(0.5)
-        proc.send_signal(signum)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        proc.kill()
-    assert proc.returncode == code, err
+    with Run(out, tmp_path / "err.txt") as run:
+        run.wait_until_stepping()
+        err = run.stop(signum)
+    assert run.proc.returncode == code, err
     assert "partial result (terminated) saved" in err
     assert f"error: terminated by {signal.Signals(signum).name}" in err
+    assert "Traceback" not in err
     result = SimulationResult.load(out)
     assert result.status == "terminated" and result.n_samples >= 1
     summary = json.loads((out / "summary.json").read_text())
@@ -202,20 +218,16 @@ def test_signal_saves_a_partial_result(tmp_path: Path, signum: int, code: int) -
 
 def test_second_concurrent_run_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    first = start_run(out)
-    try:
-        wait_until_simulating(first)
+    with Run(out, tmp_path / "err.txt") as first:
+        first.wait_until_stepping()
         second = subprocess.run([sys.executable, "-m", "arbitrary_time", "run", "--robot",
                                  "twolink", *SHORT, "--out", str(out)], capture_output=True,
                                 text=True, env=ENV, timeout=300)
         assert second.returncode == EXIT_IO, second.stderr
         assert "another run is writing this output folder" in second.stderr
         assert not out.exists(), "the refused run wrote nothing"
-        first.send_signal(signal.SIGTERM)
-        first.communicate(timeout=120)
-    finally:
-        first.kill()
-    assert first.returncode == EXIT_TERMINATED
+        first.stop(signal.SIGTERM)
+    assert first.proc.returncode == EXIT_TERMINATED
     assert SimulationResult.load(out).status == "terminated"
 
 
