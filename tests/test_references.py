@@ -160,7 +160,7 @@ def test_csv_errors(twolink, tmp_path):
     ref = make_reference("csv", twolink, {"path": write_csv(tmp_path / "g.csv", t, good)})
     with pytest.raises(ConfigError, match="CSV covers"):
         ref.sample(np.array([0.0, 1.5]))
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="not found"):
         make_reference("csv", twolink, {"path": str(tmp_path / "missing.csv")})
     with pytest.raises(ConfigError, match="columns"):
         make_reference("csv", twolink, {"path": write_csv(tmp_path / "c.csv", t,

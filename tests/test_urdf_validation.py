@@ -12,6 +12,7 @@ robots must pass without defects.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -286,8 +287,8 @@ def test_unreadable_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     def refuse(*args: object, **kwargs: object) -> None:
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "open", refuse)  # chmod 0 does not stop root
-    with pytest.raises(URDFValidationError, match="cannot read the file: Permission denied"):
+    monkeypatch.setattr(os, "open", refuse)  # chmod 0 does not stop root
+    with pytest.raises(URDFValidationError, match="not readable .permission denied"):
         validate_urdf(path)
 
 
