@@ -541,8 +541,11 @@ def _check_home_mass_matrix(robot: RobotModel) -> None:
     Raises:
         URDFValidationError: naming the joint whose direction carries the smallest eigenvalue.
     """
-    M = pin.crba(robot.model, robot.data, robot.home())
     where = str(robot.urdf_path) if robot.urdf_path is not None else robot.source
+    if robot.nv == 0:
+        raise ModelLoadError("every joint is locked (nv = 0): there is nothing to control",
+                             where)
+    M = pin.crba(robot.model, robot.data, robot.home())
     if not np.all(np.isfinite(M)):
         raise URDFValidationError("the mass matrix at the home posture is not finite", where)
     w, vectors = np.linalg.eigh(0.5 * (M + M.T))
