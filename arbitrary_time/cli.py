@@ -436,7 +436,7 @@ def report_robot(model) -> None:
     repaired = {r.link for r in model.repairs}
     for defect in model.defects:
         if defect.link not in repaired:
-            sys.stderr.write(f"warning: URDF defect: {defect}\n")
+            sys.stderr.write(f"warning: URDF defect: {printable(defect)}\n")
     if model.repairs:
         sys.stderr.write(f"repaired the inertia of {len(model.repairs)} link(s) "
                          f"(--repair-inertia):\n{format_repairs(model.repairs)}\n")
