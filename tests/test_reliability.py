@@ -402,3 +402,20 @@ def test_urdfdom_messages_do_not_reach_the_terminal(tmp_path: Path, capfd) -> No
     out, err = capfd.readouterr()
     assert code == EXIT_BAD_INPUT, err
     assert err.count("\n") == 1 and err.startswith("error:"), err
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero"])
+def test_special_mesh_file_falls_back_without_hanging(tmp_path: Path, kind: str) -> None:
+    """A mesh that is a FIFO or /dev/zero is drawn as a fallback box; nothing blocks."""
+    from arbitrary_time.exceptions import MeshFallbackWarning
+    from arbitrary_time.visualization import replay_html
+
+    special_file(tmp_path, kind, "link.stl")
+    text = twolink_text().replace(
+        "<visual>", '<visual><geometry><mesh filename="link.stl"/></geometry></visual><visual>', 1)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(text)
+    model = load_robot(str(urdf))
+    with pytest.warns(MeshFallbackWarning, match="link.stl"):
+        page = replay_html(model, np.arange(3) * 0.1, np.zeros((3, 2)))
+    assert "<html" in page.lower()

@@ -12,6 +12,7 @@ embeds them, so neither needs meshcat's own (network-facing) server.
 
 from __future__ import annotations
 
+import io
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -23,7 +24,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import MeshFallbackWarning
+from ..exceptions import InputFileError, MeshFallbackWarning
+from ..files import read_bytes_bounded
 from ..meshes import resolve_mesh
 from ..model import RobotModel
 
@@ -35,6 +37,7 @@ ROBOT_PATH = "/meshcat/robot"
 GHOST_PATH = "/meshcat/ghost"
 CAMERA_OBJECT_PATH = "/Cameras/default/rotated/<object>"
 
+MAX_MESH_BYTES = 256 * 2**20
 MESH_LOADERS = {".dae": mg.DaeMeshGeometry, ".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry}
 FALLBACK_EDGE = 0.05  # edge of the box drawn for a missing mesh [m]
 GHOST_COLOR = 0x3FBF6F
@@ -205,9 +208,10 @@ def mesh_object(obj: pin.GeometryObject) -> Command | None:
     loader = MESH_LOADERS.get(path.suffix.lower())
     if loader is None:
         return None
-    try:
-        geometry = loader.from_file(str(path))
-    except (OSError, UnicodeDecodeError):
+    try:  # a regular file of bounded size only: a FIFO or /dev/zero never hangs the replay
+        data = read_bytes_bounded(path, MAX_MESH_BYTES, "mesh file")
+        geometry = loader.from_stream(io.BytesIO(data))
+    except (InputFileError, UnicodeDecodeError, ValueError):
         return None
     lowered = lowered_mesh(geometry, _material(obj), np.diag([*obj.meshScale, 1.0]))
     lowered["geometries"][0]["type"] = "_meshfile_geometry"  # meshcat 0.3 writes a deprecated name
