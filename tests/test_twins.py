@@ -22,7 +22,7 @@ from arbitrary_time.controllers import CONTROLLERS, AdmittanceModel
 from arbitrary_time.controllers.base import Controller
 from arbitrary_time.environments import ENVIRONMENTS
 from arbitrary_time.layout import check_constants
-from arbitrary_time.observers import OBSERVERS
+from arbitrary_time.observers import OBSERVERS, RATE_SOURCES
 from arbitrary_time.testing import block_cases, case_id
 
 H = 1e-4  # [s]
@@ -139,6 +139,11 @@ def test_layout_constants_match_the_declared_names(cls):
     layout_keys = {n.upper() for n in getattr(cls, "LAYOUT", ())}
     constant_keys = {n.upper() for n in getattr(cls, "CONSTANTS", ())}
     assert not layout_keys & constant_keys, "a name is both a buffer row and a constant"
+
+
+@pytest.mark.parametrize("cls", list(RATE_SOURCES.values()), ids=lambda c: c.name)
+def test_rate_source_state_constants_match_the_declared_names(cls):
+    assert not check_constants(cls.STATE, vars(sys.modules[cls.__module__]))
 
 
 def test_a_law_without_its_kernel_fails_at_construction(twolink):

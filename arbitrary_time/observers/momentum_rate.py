@@ -57,6 +57,17 @@ def _levant_step(p: np.ndarray, w_prev: np.ndarray, tau_prev: np.ndarray, h: flo
 SOURCE_BACKWARD_DIFFERENCE = 0
 SOURCE_SLIDING_MODE = 1
 SOURCE_ORACLE = 2
+#: a source's state is three blocks of nv values; what each holds, per source
+BACKWARD_DIFFERENCE_STATE = ("p_prev",)
+P_PREV = 0
+SLIDING_MODE_STATE = ("integral", "z0", "z1")
+INTEGRAL, Z0, Z1 = range(3)
+
+
+@njit(inline="always")
+def state_block(state, n, block):
+    """The ``block``-th group of n values of a source's state."""
+    return state[block * n:(block + 1) * n]
 
 
 @njit(cache=True)
@@ -64,9 +75,10 @@ def source_residual(mode, p, w_prev, tau_prev, tau_ext, state, h, L, out) -> Non
     """τ_raw of the selected source (see the classes below) into ``out``."""
     n = p.shape[0]
     if mode == SOURCE_BACKWARD_DIFFERENCE:
-        _backward_difference(p, state[:n], w_prev, tau_prev, h, out)
+        _backward_difference(p, state_block(state, n, P_PREV), w_prev, tau_prev, h, out)
     elif mode == SOURCE_SLIDING_MODE:
-        _levant_step(p, w_prev, tau_prev, h, L, state[:n], state[n:2 * n], state[2 * n:], out)
+        _levant_step(p, w_prev, tau_prev, h, L, state_block(state, n, INTEGRAL),
+                     state_block(state, n, Z0), state_block(state, n, Z1), out)
     else:
         for i in range(n):
             out[i] = tau_ext[i]
@@ -85,6 +97,8 @@ class MomentumRateSource(abc.ABC):
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     mode: ClassVar[int] = -1
+    #: what each block of nv values of :attr:`state` holds (index constants of the same names)
+    STATE: ClassVar[tuple[str, ...]] = ()
     is_oracle: ClassVar[bool] = False
 
     def __init__(self, nv: int, h: float, gain: float) -> None:
@@ -92,6 +106,10 @@ class MomentumRateSource(abc.ABC):
         self.h = h
         self.gain = gain
         self.state = np.zeros(3 * nv)
+
+    def block(self, index: int) -> np.ndarray:
+        """The ``index``-th group of nv values of :attr:`state` (a view)."""
+        return self.state[index * self.nv:(index + 1) * self.nv]
 
     @abc.abstractmethod
     def reset(self, p: np.ndarray) -> None:
@@ -109,13 +127,14 @@ class BackwardDifference(MomentumRateSource):
     name = "backward_difference"
     description = "synchronized backward difference of p = M q̇ (default)"
     mode = SOURCE_BACKWARD_DIFFERENCE
+    STATE = BACKWARD_DIFFERENCE_STATE
 
     def reset(self, p: np.ndarray) -> None:
         self.state[:] = 0.0
-        self.state[: self.nv] = p
+        self.block(P_PREV)[:] = p
 
     def reference_residual(self, p, w_prev, tau_prev, tau_ext):
-        p_prev = self.state[: self.nv]
+        p_prev = self.block(P_PREV)
         tau_raw = (p - p_prev) / self.h - w_prev - tau_prev  # p' ~ (p_k - p_{k-1}) / h in (5)
         p_prev[:] = p
         return tau_raw
@@ -133,15 +152,15 @@ class SlidingModeDifferentiator(MomentumRateSource):
     name = "sliding_mode"
     description = "Levant robust exact differentiator (not the paper's exact [20])"
     mode = SOURCE_SLIDING_MODE
+    STATE = SLIDING_MODE_STATE
 
     def reset(self, p: np.ndarray) -> None:
-        n = self.nv
         self.state[:] = 0.0
-        self.state[n:2 * n] = p
+        self.block(Z0)[:] = p
 
     def reference_residual(self, p, w_prev, tau_prev, tau_ext):
-        n, h, L = self.nv, self.h, self.gain
-        integral, z0, z1 = self.state[:n], self.state[n:2 * n], self.state[2 * n:]
+        h, L = self.h, self.gain
+        integral, z0, z1 = self.block(INTEGRAL), self.block(Z0), self.block(Z1)
         integral[:] = integral + h * (w_prev + tau_prev)      # sigma = p - int (w + tau) dt
         e = z0 - (p - integral)
         # Levant: z0' = -1.5 L^(1/2) |e|^(1/2) sign(e) + z1,  z1' = -1.1 L sign(e)
