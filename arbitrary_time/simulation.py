@@ -176,7 +176,8 @@ class Simulator:
         sources = tuple(sig.data for sig in self._recorded)
         columns = tuple(sig.recorded_columns() for sig in self._recorded)
         records = tuple(np.zeros((n_rec, c.size)) for c in columns)
-        check = (sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
+        # every block's state and outputs (their constants are set once and not scanned)
+        check = (sim.checked, obs.signals.checked, adm.signals.checked, ctrl.signals.checked)
         check_names = ("plant", "observer", "admittance", "controller")
         injector: Any = None
         if faults:
@@ -251,8 +252,7 @@ class Simulator:
         self.observer.reset(q, dq, self.model.terms(q, dq))
         self.admittance.reset()
         self.controller.reset()
-        for name in self.environment.signals.slices:
-            self.environment.signals[name][:] = 0.0
+        self.environment.signals.clear()
 
     def _measure(self, rng, q, dq, q_meas, dq_meas) -> None:
         nq_std, ndq_std = self.noise

@@ -51,7 +51,8 @@ class Fault:
     """Write ``value`` into ``target[index]`` at the start of control step ``step``.
 
     ``target`` is one of "q", "dq", "tau", "tau_ext", "observer", "controller", "admittance"
-    (the last three: the block's whole signal buffer). A ``tau_ext`` fault lands after the
+    (the last three: the block's state, outputs and scratch, ``signals.checked``; its constants
+    are out of reach). A ``tau_ext`` fault lands after the
     environment's evaluation, the others before the step's measurement.
     """
 
@@ -67,13 +68,16 @@ class FaultInjector:
     def __init__(self, simulator: Any, faults: Sequence[Fault]) -> None:
         sim = simulator.sim
         targets = {"q": sim["q"], "dq": sim["dq"], "tau": simulator.controller.tau,
-                   "tau_ext": sim["tau_ext"], "observer": simulator.observer.signals.data,
-                   "controller": simulator.controller.signals.data,
-                   "admittance": simulator.admittance.signals.data}
+                   "tau_ext": sim["tau_ext"], "observer": simulator.observer.signals.checked,
+                   "controller": simulator.controller.signals.checked,
+                   "admittance": simulator.admittance.signals.checked}
         for fault in faults:
             if fault.target not in targets:
                 raise ConfigError(f"unknown fault target {fault.target!r}; choose from "
                                   f"{', '.join(targets)}", "fault")
+            if not 0 <= fault.index < targets[fault.target].size:
+                raise ConfigError(f"fault index {fault.index} is outside {fault.target}'s "
+                                  f"{targets[fault.target].size} non-constant values", "fault")
         self._targets = targets
         self._at = {f.step: f for f in faults}
 

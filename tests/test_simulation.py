@@ -34,7 +34,6 @@ FAULTS = [
     ("tau_ext", 1, "tau_ext"),
     ("observer", "tau_ext_hat", "observer.tau_ext_hat"),  # v_F, an integrator state
     ("observer", "alpha_o", "observer."),  # reaches tau_ext_hat in the same update
-    ("controller", "k1", "controller.k1"),  # stored polynomial-branch coefficient
     ("admittance", "z", "admittance."),
 ]
 
@@ -75,6 +74,10 @@ def test_fault_at_first_step_and_below_limit(twolink):
     assert r.status == "completed"
     with pytest.raises(ConfigError, match="fault target"):
         simulate(SHORT, model=twolink, faults=[Fault(3, "bogus")])
+    sim = build_simulator(SHORT, model=twolink)
+    k1 = sim.controller.signals.slices["k1"].start  # a constant: out of a fault's reach
+    with pytest.raises(ConfigError, match="non-constant"):
+        sim.run(faults=[Fault(3, "controller", k1, math.nan)])
 
 
 def test_diverged_result_matches_completed_prefix(twolink):
@@ -237,3 +240,27 @@ def test_metadata_records_where_the_code_came_from(twolink):
     assert meta["provenance"] == provenance()
     assert meta["git_revision"] == meta["provenance"]["git_revision"]
     assert meta["provenance"]["source"] in ("checkout", "build", "unknown")
+
+
+def test_signals_keep_constants_apart(twolink):
+    """Constants (gain vectors) sit after the state: a reset keeps them and the divergence
+    check does not scan them; state, outputs and scratch are cleared and checked."""
+    from arbitrary_time.controllers import AdmittanceModel, make_controller
+    from arbitrary_time.signals import Signals
+
+    sig = Signals([("gain", 2, False, "constant"), ("x", 3, True), ("y", 1, False, "scratch")])
+    assert sig.slices["gain"] == slice(4, 6) and sig.recorded == ["x"]
+    sig.data[:] = 7.0
+    sig.clear()
+    assert np.all(sig["x"] == 0) and np.all(sig["y"] == 0) and np.all(sig["gain"] == 7.0)
+    assert sig.checked.size == 4
+    ctrl = make_controller("arbitrary_time", twolink, H)
+    k1 = ctrl.signals["k1"].copy()
+    ctrl.signals.data[:] = 1.0
+    ctrl.reset()
+    np.testing.assert_array_equal(ctrl.signals["k1"], 1.0)  # reset never rewrites constants
+    assert not np.any(ctrl.signals.checked)
+    assert np.all(k1 > 0) and ctrl.signals.kinds["k1"] == "constant"
+    adm = AdmittanceModel(twolink, H)
+    adm.reset()
+    np.testing.assert_array_equal(adm.signals["Kd"], 100.0)

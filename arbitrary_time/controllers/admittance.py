@@ -67,9 +67,12 @@ class AdmittanceModel(PeriodicBlock):
                            for k in ("Md", "Cd", "Kd"))
         if not enabled:
             self._diag = (np.ones(n), np.zeros(n), np.zeros(n))
-        self.signals = Signals([("q_r", model.nq, True), ("dq_r", n, True),
-                                ("ddq_r", n, False), ("z", n, False), ("dz", n, False),
-                                ("Md", n, False), ("Cd", n, False), ("Kd", n, False)])
+        self.signals = Signals([("q_r", model.nq, True, "output"), ("dq_r", n, True, "output"),
+                                ("ddq_r", n, False, "output"), ("z", n, False), ("dz", n, False),
+                                ("Md", n, False, "constant"), ("Cd", n, False, "constant"),
+                                ("Kd", n, False, "constant")])
+        for name, values in zip(("Md", "Cd", "Kd"), self._diag):
+            self.signals[name][:] = values
         self.q_r, self.dq_r, self.ddq_r, self._z, self._dz = (
             self.signals[k] for k in ("q_r", "dq_r", "ddq_r", "z", "dz"))
         self._bounds = self.signals.bounds(LAYOUT)
@@ -82,9 +85,7 @@ class AdmittanceModel(PeriodicBlock):
 
     def reset(self) -> None:
         """z(0) = ż(0) = 0, i.e. q_r(0) = q_d(0) (paper-notes §11)."""
-        self.signals.data[:] = 0.0
-        for name, values in zip(("Md", "Cd", "Kd"), self._diag):
-            self.signals[name][:] = values
+        self.signals.clear()
 
     def update(self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
                tau_ext_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -93,8 +93,8 @@ class ArbitraryTimeSMC(Controller):
                          "Lemma 1: T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2))"),
                 "e1": (float(params["T_ec1"]) + float(params["T_ec2"]), "T_ec1 + T_ec2")}
 
-    def reset(self) -> None:
-        super().reset()
+    def __init__(self, model, control_period, params=None) -> None:
+        super().__init__(model, control_period, params)
         prm = self.params
         k1, k2 = singularity_coefficients(prm.T_ec1, prm.rho_ec1, prm.band, prm.variant)
         self.signals["band"][:] = prm.band
@@ -103,9 +103,10 @@ class ArbitraryTimeSMC(Controller):
 
     def signal_spec(self):
         n = self.nv
-        return [("s_ec", n, True), ("phi_e1", n, False), ("phi_e1_slope", n, False),
-                ("phi_e2_s_ec", n, False), ("band", n, False), ("k1", n, False),
-                ("k2", n, False)]
+        return [("s_ec", n, True, "scratch"), ("phi_e1", n, False, "scratch"),
+                ("phi_e1_slope", n, False, "scratch"), ("phi_e2_s_ec", n, False, "scratch"),
+                ("band", n, False, "constant"), ("k1", n, False, "constant"),
+                ("k2", n, False, "constant")]
 
     def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
         """Eq. (15) in numpy (paper-notes §9)."""

@@ -12,7 +12,7 @@ from numba import njit
 from ..block import ParamsInput, PeriodicBlock
 from ..layout import pack_constants
 from ..model import DynamicsTerms, RobotModel
-from ..signals import Signals
+from ..signals import Signals, SignalSpec
 
 
 @njit(cache=True)
@@ -71,8 +71,9 @@ class Controller(PeriodicBlock, abc.ABC):
                  params: ParamsInput = None) -> None:
         super().__init__(model, control_period, params)
         n = self.nv
-        self.signals = Signals([("tau", n, True), ("e1", n, True), ("e2", n, False),
-                                ("acc", n, False), *self.signal_spec()])
+        self.signals = Signals([("tau", n, True, "output"), ("e1", n, True, "scratch"),
+                                ("e2", n, False, "scratch"), ("acc", n, False, "scratch"),
+                                *self.signal_spec()])
         self.tau = self.signals["tau"]
         self._e1 = self.signals["e1"]
         self._e1_given = not model.is_vector_space
@@ -89,8 +90,8 @@ class Controller(PeriodicBlock, abc.ABC):
         (declare it as ``kernel = staticmethod(_my_step)``).
         """
 
-    def signal_spec(self) -> list[tuple[str, int, bool]]:
-        """Extra (name, size, recorded) signals of this law."""
+    def signal_spec(self) -> list[SignalSpec]:
+        """Extra (name, size, recorded, kind) signals of this law."""
         return []
 
     def derived_constants(self) -> dict[str, float]:
@@ -98,8 +99,8 @@ class Controller(PeriodicBlock, abc.ABC):
         return {}
 
     def reset(self) -> None:
-        """Clear the law's state."""
-        self.signals.data[:] = 0.0
+        """Clear the law's state (its constants stay)."""
+        self.signals.clear()
 
     def update(self, q: np.ndarray, dq: np.ndarray, q_r: np.ndarray, dq_r: np.ndarray,
                ddq_r: np.ndarray, tau_ext_hat: np.ndarray,

@@ -89,7 +89,7 @@ class PredefinedTimeSMC(Controller):
         return {"s_ec": (float(params["T_c"]), "T_c")}
 
     def signal_spec(self):
-        return [("s_ec", self.nv, True), ("phi_pt_s_ec", self.nv, False)]
+        return [("s_ec", self.nv, True, "scratch"), ("phi_pt_s_ec", self.nv, False, "scratch")]
 
     def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
         """s_ec = e2 + λ e1, τ = C q̇ + G − v_F + M (q̈_r − λ e2 − Φ_pt(s_ec)) (paper-notes §10)."""

@@ -125,10 +125,11 @@ class ArbitraryTimeObserver(Observer):
     def signal_spec(self):
         n = self.nv
         k = n if self.params.per_joint_gain else 1
-        return [("s_o", n, True), ("e_vir", n, True), ("alpha_o", k, True), ("r_o", k, True),
-                ("u_bar", n, True), ("xi", n, False), ("tau_raw", n, False), ("p", n, False),
-                ("w", n, False), ("w_prev", n, False), ("phi1_e_vir", n, False),
-                ("phi2_s_o", n, False)]
+        return [("s_o", n, True, "scratch"), ("e_vir", n, True), ("alpha_o", k, True),
+                ("r_o", k, True), ("u_bar", n, True), ("xi", n, False),
+                ("tau_raw", n, False, "scratch"), ("p", n, False, "scratch"),
+                ("w", n, False, "scratch"), ("w_prev", n, False),
+                ("phi1_e_vir", n, False, "scratch"), ("phi2_s_o", n, False, "scratch")]
 
     def _reset(self, q, dq, terms) -> None:
         s = self.signals

@@ -10,7 +10,7 @@ import numpy as np
 from ..block import PeriodicBlock
 from ..model import DynamicsTerms, RobotModel
 from ..parameters import Params
-from ..signals import Signals
+from ..signals import Signals, SignalSpec
 
 
 class Observer(PeriodicBlock, abc.ABC):
@@ -38,16 +38,16 @@ class Observer(PeriodicBlock, abc.ABC):
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None) -> None:
         super().__init__(model, control_period, params)
-        self.signals = Signals([("tau_ext_hat", self.nv, True), *self.signal_spec()])
+        self.signals = Signals([("tau_ext_hat", self.nv, True, "output"), *self.signal_spec()])
         self.tau_ext_hat = self.signals["tau_ext_hat"]
 
-    def signal_spec(self) -> list[tuple[str, int, bool]]:
-        """Extra (name, size, recorded) signals of this observer."""
+    def signal_spec(self) -> list[SignalSpec]:
+        """Extra (name, size, recorded, kind) signals of this observer."""
         return []
 
     def reset(self, q: np.ndarray, dq: np.ndarray, terms: DynamicsTerms | None = None) -> None:
         """Start from the measured state (q, q̇) with a zero estimate."""
-        self.signals.data[:] = 0.0
+        self.signals.clear()
         self._reset(q, dq, terms if terms is not None else self.model.terms(q, dq))
 
     @abc.abstractmethod

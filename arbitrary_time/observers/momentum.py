@@ -56,8 +56,8 @@ class MomentumObserver(Observer):
 
     def signal_spec(self):
         n = self.nv
-        return [("p", n, False), ("w", n, False), ("w_prev", n, False), ("p0", n, False),
-                ("integral", n, False)]
+        return [("p", n, False, "scratch"), ("w", n, False, "scratch"), ("w_prev", n, False),
+                ("p0", n, False), ("integral", n, False)]
 
     def _reset(self, q, dq, terms) -> None:
         s = self.signals
