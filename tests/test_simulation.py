@@ -244,7 +244,8 @@ def test_metadata_records_where_the_code_came_from(twolink):
 
 def test_signals_keep_constants_apart(twolink):
     """Constants (gain vectors) sit after the state: a reset keeps them and the divergence
-    check does not scan them; state, outputs and scratch are cleared and checked."""
+    check does not scan them; state, outputs and scratch are cleared and checked.
+    """
     from arbitrary_time.controllers import AdmittanceModel, make_controller
     from arbitrary_time.signals import Signals
 
