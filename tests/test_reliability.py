@@ -391,17 +391,22 @@ def test_deeply_nested_json_config_is_bad_input(tmp_path: Path, capsys) -> None:
     assert code == EXIT_BAD_INPUT and "nested" in err, err
 
 
-def test_urdfdom_messages_do_not_reach_the_terminal(tmp_path: Path, capfd) -> None:
-    """urdfdom prints to fd 2 before Pinocchio raises; the CLI prints one line only."""
+def test_urdfdom_messages_go_into_the_error_not_the_terminal(capfd) -> None:
+    """urdfdom prints to fd 2 before Pinocchio raises; the lines end up in ModelLoadError.
+
+    The validator refuses this mimic before Pinocchio sees it when loading normally, so the
+    Pinocchio step is called directly here.
+    """
+    from arbitrary_time.exceptions import ModelLoadError
+    from arbitrary_time.model import _build
+
     text = twolink_text().replace('<joint name="joint2" type="revolute">',
                                   '<joint name="joint2" type="revolute">'
                                   '<mimic joint="joint1" multiplier="abc"/>', 1)
-    urdf = tmp_path / "mimic.urdf"
-    urdf.write_text(text)
-    code = main(["check", "--urdf", str(urdf)])
+    with pytest.raises(ModelLoadError, match=r"urdfdom: .*multiplier value \(abc\)"):
+        _build(text, True, "arm.urdf")
     out, err = capfd.readouterr()
-    assert code == EXIT_BAD_INPUT, err
-    assert err.count("\n") == 1 and err.startswith("error:"), err
+    assert (out, err) == ("", "")
 
 
 @pytest.mark.parametrize("kind", ["fifo", "dev_zero"])
