@@ -1,10 +1,10 @@
 <?xml version="1.0"?>
 <!--
-twolink: the paper's 2-link planar arm, parameter Set A of SPEC section 4 (uniform rods).
+twolink: the paper's 2-link planar arm, parameter Set A of docs/paper-notes.md §3 (uniform rods).
   m1 = m2 = 1 kg, l1 = l2 = 1 m, lc1 = lc2 = 0.5 m, I1 = I2 = m l^2 / 12 = 1/12 kg m^2 (about the COM), g = 9.81 m/s^2.
 The arm moves in the vertical x-z plane; joint1's frame is rolled +90 deg about x so that both joint axes
 (local z) are world -y, so q = 0 points the link along +x
-(horizontal) and q > 0 lifts it against gravity (-z), as in SPEC section 4:
+(horizontal) and q > 0 lifts it against gravity (-z), as in docs/paper-notes.md §3:
   G = [(m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1+q2), m2 lc2 g cos(q1+q2)].
 Inertia about the joint axis is izz (iyy equal, ixx = 1e-4 kg m^2 keeps the tensor positive definite).
 -->

@@ -4,7 +4,7 @@ twolink_continuous: Set A (see twolink.urdf) with joint1 'continuous' (unbounded
 A test arm: its dynamics equal twolink's, but its configuration is (cos q1, sin q1, q2).
 The arm moves in the vertical x-z plane; joint1's frame is rolled +90 deg about x so that both joint axes
 (local z) are world -y, so q = 0 points the link along +x
-(horizontal) and q > 0 lifts it against gravity (-z), as in SPEC section 4:
+(horizontal) and q > 0 lifts it against gravity (-z), as in docs/paper-notes.md §3:
   G = [(m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1+q2), m2 lc2 g cos(q1+q2)].
 Inertia about the joint axis is izz (iyy equal, ixx = 1e-4 kg m^2 keeps the tensor positive definite).
 -->
