@@ -42,6 +42,7 @@ from .exceptions import (
 from .model import DynamicsTerms, RobotModel, load_robot
 from .results import SimulationResult
 from .simulation import simulate
+from .user_functions import reference_function, torque_function  # registers "function" blocks
 
 __all__ = [
     "__version__",
@@ -50,4 +51,5 @@ __all__ = [
     "SimulationInterrupted", "URDFValidationError",
     "DynamicsTerms", "RobotModel", "load_robot",
     "SimulationConfig", "load_config_file", "SimulationResult", "simulate",
+    "reference_function", "torque_function",
 ]

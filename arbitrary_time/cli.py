@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Mapping, NoReturn, Sequence
 
+from . import export, plotting
 from .exceptions import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -27,7 +28,7 @@ from .naming import printable
 from .progress import ProgressBar, compile_notice
 from .termination import signals_as_interrupts
 
-SUBCOMMANDS = ("run", "list", "check", "paper", "replay")
+SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -165,6 +166,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     paper.add_argument("--quick", action="store_true",
                        help="shortened horizons and sweep (seconds instead of minutes)")
     paper.add_argument("--workers", type=int, default=2, help="worker processes")
+    paper.add_argument("--format", choices=("png", "svg", "pdf"), default="png",
+                       help="figure format (each figure's data is saved beside it as CSV)")
     paper.add_argument("--check", action="store_true",
                        help="exit 7 when a claim fails (default: report it and exit 0)")
     paper.add_argument("--quiet", action="store_true",
@@ -183,6 +186,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=int, default=None,
                         help="port of the live viewer on 127.0.0.1 (default: a free one)")
     replay.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    export.add_parser(sub, _Formatter)
+    plotting.add_parser(sub, _Formatter)
     return parser
 
 
@@ -371,7 +376,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             bar(round(100 * fraction, 1))
 
         outputs = run_paper(Path(args.out), quick=args.quick, progress=progress,
-                            workers=args.workers)
+                            workers=args.workers, figure_format=args.format)
     if not args.quiet:
         print(f"report:  {outputs.report}")
         print(f"metrics: {outputs.metrics}")
@@ -447,7 +452,7 @@ def _folders(paths) -> list[str]:
 
 
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
-            "replay": _cmd_replay}
+            "replay": _cmd_replay, "export": export.run, "plot": plotting.run}
 
 
 def _normalize(argv: list[str]) -> list[str]:

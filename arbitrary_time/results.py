@@ -143,6 +143,82 @@ class SimulationResult:
             available = ", ".join(sorted(self._arrays)) or "none"
             raise KeyError(f"no array {key!r} in this result; available: {available}") from None
 
+    def __getattr__(self, name: str) -> np.ndarray:
+        """Return a recorded signal by attribute, e.g. ``result.q``, ``result.tau_ext_hat``.
+
+        Raises:
+            AttributeError: no such signal; the message lists the recorded ones.
+        """
+        if name.startswith("_"):
+            raise AttributeError(name)
+        arrays = self.__dict__.get("_arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"{type(self).__name__} has no signal or attribute {name!r}; "
+                             f"recorded signals: {', '.join(sorted(arrays)) or 'none'}")
+
+    def __dir__(self) -> list[str]:
+        return sorted(set(super().__dir__()) | set(self.__dict__.get("_arrays", {})))
+
+    @property
+    def signals(self) -> dict[str, dict[str, Any]]:
+        """Column labels, units and a description of each signal (from the metadata).
+
+        ``{name: {"columns": [...], "units": [...], "description": str}}``; joint-space signals
+        are labelled by joint name. Empty for results saved without this information.
+        """
+        return copy.deepcopy(self._metadata.get("signals", {}))
+
+    def _series(self) -> list[str]:
+        """Names of the time series (first axis = samples), ``t`` first."""
+        n = self.n_samples
+        names = [k for k, a in self._arrays.items() if a.ndim and a.shape[0] == n and k != "t"]
+        return ["t", *names]
+
+    def columns(self) -> dict[str, tuple[str, str]]:
+        """Every flat column (``t``, ``q.joint1``, ...) and its (signal, unit), ``t`` first."""
+        from .signal_info import column_names
+
+        info = self._metadata.get("signals", {})
+        out: dict[str, tuple[str, str]] = {}
+        for name in self._series():
+            array = self._arrays[name]
+            width = 1 if array.ndim == 1 else int(np.prod(array.shape[1:]))
+            units = info.get(name, {}).get("units", [])
+            units = units if len(units) == width else [""] * width
+            for column, unit in zip(column_names(name, info.get(name), width), units):
+                out[column] = (name, unit)
+        return out
+
+    def table(self) -> tuple[list[str], np.ndarray]:
+        """(column names, (n_samples, n_columns) array) of every time series, ``t`` first."""
+        blocks = [self._arrays[k].reshape(self.n_samples, -1).astype(float)
+                  for k in self._series()]
+        return list(self.columns()), np.concatenate(blocks, axis=1)
+
+    def to_pandas(self) -> Any:
+        """The time series as a ``pandas.DataFrame`` indexed by ``t`` [s].
+
+        Columns are ``q.<joint>``, ``tau_ext_hat.<joint>``, ``f_ext.x`` ...; ``df.attrs["units"]``
+        maps each column to its unit and ``df.attrs["metadata"]`` holds the run's metadata.
+
+        Raises:
+            ConfigError: pandas is not installed (it is optional: ``pip install pandas``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ConfigError("to_pandas() needs pandas, which is optional and not installed; "
+                              "pip install pandas (or use atc-sim export DIR --csv)",
+                              "to_pandas") from None
+        names, data = self.table()
+        units = self.columns()
+        frame = pd.DataFrame(data[:, 1:], columns=names[1:],
+                             index=pd.Index(data[:, 0], name="t"))
+        frame.attrs["units"] = {c: units[c][1] for c in names}
+        frame.attrs["metadata"] = self.metadata
+        return frame
+
     def __contains__(self, key: object) -> bool:
         """Return whether an array named ``key`` is recorded."""
         return key in self._arrays

@@ -40,6 +40,7 @@ from .observers import Observer, make_observer
 from .provenance import provenance
 from .references import Reference, make_reference
 from .results import SimulationResult
+from .signal_info import describe_signals
 from .signals import Signals
 
 DIVERGENCE_LIMIT = 1e10
@@ -300,13 +301,33 @@ class Simulator:
                          "oracle": bool(self.observer.reads_true_torque)},
             "controller": {"name": self.controller.name,
                            "params": self.controller.params.to_dict()},
+            "signals": describe_signals(self.model, arrays),
         })
         return SimulationResult(arrays, meta, status=status)
 
 
 # ----------------------------------------------------------------------------------------
-def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -> Simulator:
-    """Construct every block of a run from its configuration."""
+def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *,
+                    environment: Callable[..., Any] | None = None,
+                    reference: Callable[..., Any] | None = None) -> Simulator:
+    """Construct every block of a run from its configuration.
+
+    Args:
+        config: the run's configuration.
+        model: an already loaded robot (must be the one ``config.robot`` names).
+        environment: a function ``fn(t, q, dq) -> tau_ext`` used instead of
+            ``config.environment`` (see :mod:`arbitrary_time.user_functions`).
+        reference: a function ``fn(t) -> (q_d, dq_d, ddq_d)`` used instead of
+            ``config.reference``.
+    """
+    from .user_functions import FunctionReference, FunctionTorque, import_path, reimportable
+
+    user: dict[str, Any] = {}
+    for kind, fn in (("environment", environment), ("reference", reference)):
+        if fn is not None:
+            config = config.replace(**{kind: "function",
+                                       f"{kind}_params": {"function": import_path(fn)}})
+            user[kind] = {"function": import_path(fn), "reimportable": reimportable(fn)}
     if model is None:
         model = robot_from_config(config)
     else:
@@ -315,11 +336,13 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
     admittance = AdmittanceModel(model, h, config.admittance_params, enabled=config.admittance)
-    environment = make_environment(config.environment, model, config.environment_params)
-    reference = make_reference(config.reference, model, config.reference_params)
+    env_block = FunctionTorque(model, fn=environment) if environment is not None else \
+        make_environment(config.environment, model, config.environment_params)
+    ref_block = FunctionReference(model, fn=reference) if reference is not None else \
+        make_reference(config.reference, model, config.reference_params)
     q0 = np.array(config.q0) if config.q0 else None
     if q0 is None:
-        q_start = reference.sample(np.zeros(1))[0][0]
+        q_start = ref_block.sample(np.zeros(1))[0][0]
         q0 = model.integrate(q_start, np.full(model.nv, config.initial_offset))
     dq0 = np.array(config.dq0) if config.dq0 else None
     limit = _torque_limit(config, model)
@@ -327,8 +350,10 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None) -
     metadata = {"config": config.to_dict(), "robot": robot_metadata(model),
                 "versions": versions(), "git_revision": origin["git_revision"],
                 "provenance": origin, "seed": config.seed}
+    if user:
+        metadata["user_functions"] = user
     return Simulator(model, observer=observer, controller=controller, admittance=admittance,
-                     environment=environment, reference=reference, duration=config.duration,
+                     environment=env_block, reference=ref_block, duration=config.duration,
                      control_period=h, plant_step=config.plant_step,
                      integrator=config.integrator, record_every=config.record_every, q0=q0,
                      dq0=dq0, torque_limit=limit, noise_q=config.noise_q,
@@ -346,14 +371,20 @@ def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None
         model: an already loaded robot (must match ``config.robot``), to skip reloading.
         progress: called as ``progress(step, n_steps)`` about 200 times per run.
         faults: fault injections for tests (:class:`arbitrary_time.testing.Fault`).
-        **overrides: configuration fields replacing those of ``config``.
+        **overrides: configuration fields replacing those of ``config``; ``environment`` may
+            also be a function ``fn(t, q, dq) -> tau_ext`` and ``reference`` a function
+            ``fn(t) -> (q_d, dq_d, ddq_d)`` (see :mod:`arbitrary_time.user_functions`).
 
     Raises:
         SimulationDiverged, SimulationInterrupted: with the steps before it in ``.result``.
     """
+    from .user_functions import is_user_function
+
+    functions = {kind: overrides.pop(kind) for kind in ("environment", "reference")
+                 if is_user_function(overrides.get(kind))}
     config = (config or SimulationConfig()).replace(**overrides) if overrides else \
         (config or SimulationConfig())
-    return build_simulator(config, model).run(progress=progress, faults=faults)
+    return build_simulator(config, model, **functions).run(progress=progress, faults=faults)
 
 
 def _check_model_matches(config: SimulationConfig, model: RobotModel) -> None:

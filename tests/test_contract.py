@@ -59,6 +59,18 @@ def write_csv(path, model, duration=0.1):
     return str(path)
 
 
+def user_function(kind, model):
+    """A user's torque fn(t, q, dq) or reference fn(t) sized for ``model`` (the environment
+    also runs from its contract_params, an example function by import path).
+    """
+    if kind == "environment":
+        return lambda t, q, dq: 0.5 * np.sin(20 * t + np.arange(model.nv)) - 0.1 * dq
+    center = model.difference(model.home(), model.neutral())
+    w = 2 * np.pi * (1.0 + np.arange(model.nv))
+    return lambda t: (center + 0.1 * np.sin(w * t), 0.1 * w * np.cos(w * t),
+                      -0.1 * w ** 2 * np.sin(w * t))
+
+
 def check_run(sim, r):
     """Shapes of every recorded signal and finiteness of every array."""
     model = sim.model
@@ -83,9 +95,13 @@ def check_run(sim, r):
 
 
 def run_short(model, **overrides):
+    functions = {kind: user_function(kind, model) for kind in ("reference",)
+                 if overrides.get(kind) == "function"}
+    for kind in functions:
+        del overrides[kind]
     cfg = SimulationConfig(robot=model.name, duration=DURATION, control_period=H,
                            record_every=5, **overrides)
-    sim = build_simulator(cfg, model=model)
+    sim = build_simulator(cfg, model=model, **functions)
     return sim, sim.run()
 
 
@@ -158,14 +174,16 @@ def _blocks(model, tmp_path):
     for name, cls in CONTROLLERS.items():
         out.append(("controller", name, cls.Params, lambda p, c=cls: c(model, H, p)))
     for name, cls in ENVIRONMENTS.items():
-        out.append(("environment", name, cls.Params, lambda p, c=cls: c(model, p)))
+        fn = {"fn": user_function("environment", model)} if name == "function" else {}
+        out.append(("environment", name, cls.Params, lambda p, c=cls, f=fn: c(model, p, **f)))
     csv_path = write_csv(tmp_path / "blocks.csv", model)
     for name, cls in REFERENCES.items():
         if name == "paper" and model.nv != 2:
             continue
         base = {"path": csv_path} if name == "csv" else {}
+        fn = {"fn": user_function("reference", model)} if name == "function" else {}
         out.append(("reference", name, cls.Params,
-                    lambda p, c=cls, b=base: c(model, {**b, **(p or {})})))
+                    lambda p, c=cls, b=base, f=fn: c(model, {**b, **(p or {})}, **f)))
     out.append(("admittance", "admittance", AdmittanceParams,
                 lambda p: AdmittanceModel(model, H, p)))
     return out

@@ -7,6 +7,7 @@ paper-notes §12 (numpy, analytic Set A model, h = 1e-4), within the tolerances 
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 
@@ -59,6 +60,16 @@ def test_every_figure_is_a_sensible_png(paper):
         image = mpimg.imread(path)
         assert image.ndim == 3 and min(image.shape[:2]) >= MIN_PIXELS, name
         assert np.ptp(image[..., :3]) > 0, f"{name} is a blank image"
+
+
+def test_every_figure_has_its_data_beside_it(paper):
+    out, _, _ = paper
+    for name, path in out.figures.items():
+        with path.with_suffix(".csv").open() as fh:
+            rows = list(csv.DictReader(fh))
+        assert rows and set(rows[0]) == {"panel", "series", "kind", "x", "y"}, name
+        assert any(r["kind"] == "line" for r in rows), name
+        assert all(r["kind"] in ("line", "bar", "vline", "hline") for r in rows), name
 
 
 def test_report_verdicts_agree_with_metrics(paper):

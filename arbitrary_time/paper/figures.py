@@ -1,4 +1,6 @@
-"""The paper's figures, redrawn from the reproduction's runs (matplotlib, Agg backend, PNG).
+"""The paper's figures, redrawn from the reproduction's runs (matplotlib, Agg; PNG, SVG or PDF).
+
+Each figure's data is saved beside it as CSV (:mod:`arbitrary_time.figure_files`).
 
 Every panel has labelled axes with units. A designed settling-time bound is drawn as a
 dashed vertical line (horizontal when time is on the y axis), and the error band as a
@@ -8,7 +10,6 @@ the figure title.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -21,7 +22,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.axes_grid1.inset_locator import inset_axes  # noqa: E402
 
 from .. import metrics  # noqa: E402
-from ..files import atomic_write  # noqa: E402
+from ..figure_files import log_floor, save_figure  # noqa: E402
 from ..functions import settling_time_bound  # noqa: E402
 from ..results import SimulationResult  # noqa: E402
 from ..robots import ROBOTS  # noqa: E402
@@ -35,9 +36,8 @@ from .experiments import (  # noqa: E402
 )
 from .scalar import ScalarRun  # noqa: E402
 
-DPI = 150
 JOINT_COLORS = ("tab:blue", "tab:orange")
-FLOOR_DECADES = 6  # log-scale norms are clipped this many decades below their band
+FLOOR_DECADES = 6  # log-scale panels show this many decades below the band (and say so)
 STYLE = {
     "font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fontsize": 8,
     "xtick.labelsize": 9, "ytick.labelsize": 9, "axes.grid": True, "grid.alpha": 0.3,
@@ -72,11 +72,14 @@ def _band(ax, band: float) -> None:
 
 
 def _log_norm(ax, t: np.ndarray, norm: np.ndarray, floor: float, **kw: Any) -> None:
-    ax.semilogy(t, np.maximum(norm, floor), **kw)
+    """log ‖x(t)‖ shown down to ``floor``; points below it are noted on the panel."""
+    with np.errstate(divide="ignore"):
+        ax.semilogy(t, norm, **kw)
+    log_floor(ax, floor)
 
 
 def _log_error(ax, run: SimulationResult, quantity: str, **kw: Any) -> None:
-    """log ‖x(t)‖ of a recorded error, clipped FLOOR_DECADES decades below its band."""
+    """log ‖x(t)‖ of a recorded error, shown down to FLOOR_DECADES decades below its band."""
     _log_norm(ax, run["t"], metrics.error_norm(run, quantity),
               metrics.BANDS[quantity][0] * 10.0 ** -FLOOR_DECADES, **kw)
 
@@ -124,10 +127,8 @@ def _inset_style(inset) -> None:
 
 
 def _save(fig, path: Path) -> Path:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, dpi=DPI, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return atomic_write(path, buffer.getvalue())
+    """The figure as ``path`` (its suffix gives the format) and its data as CSV beside it."""
+    return save_figure(fig, path, path.suffix.lstrip("."))
 
 
 def _bound_of(result: SimulationResult, quantity: str) -> float | None:
@@ -406,8 +407,10 @@ def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: 
 
 # --------------------------------------------------------------------------------------------
 def make_figures(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarRun],
-                 sweep: Mapping[str, Any], out_dir: Path) -> dict[str, Path]:
-    """Draw every figure into ``out_dir`` and return their paths by name."""
+                 sweep: Mapping[str, Any], out_dir: Path, fmt: str = "png") -> dict[str, Path]:
+    """Draw every figure into ``out_dir`` as ``fmt`` (png, svg, pdf), each with its data as
+    CSV beside it, and return their paths by name.
+    """
     base, fast = outputs["base"].result(), outputs["fast_tec"].result()
     by_rho = {rho: run.result() for rho, run in rho_runs(outputs).items()}
     pt, mom = outputs["predefined_time"].result(), outputs["momentum"].result()
@@ -421,4 +424,4 @@ def make_figures(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarRu
         "fig_sweep": lambda p: fig_sweep(outputs, sweep, p),
     }
     with plt.rc_context(STYLE):
-        return {name: draw(out_dir / f"{name}.png") for name, draw in jobs.items()}
+        return {name: draw(out_dir / f"{name}.{fmt}") for name, draw in jobs.items()}

@@ -23,7 +23,7 @@ class PaperOutputs:
     Attributes:
         report: ``report.md``.
         metrics: ``metrics.json``.
-        figures: figure name -> PNG path.
+        figures: figure name -> image path (its data: the same name with ``.csv``).
         passed: every claim passed.
     """
 
@@ -34,7 +34,7 @@ class PaperOutputs:
 
 
 def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None = None,
-              workers: int = 2) -> PaperOutputs:
+              workers: int = 2, figure_format: str = "png") -> PaperOutputs:
     """Reproduce the paper's figures and check its claims.
 
     Args:
@@ -42,6 +42,8 @@ def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None =
         quick: shortened horizons (3 s runs, a 5-sample sweep), for tests.
         progress: called as ``progress(label, fraction)`` as runs finish, fraction in [0, 1].
         workers: simulation worker processes (1 runs everything in this process).
+        figure_format: ``png``, ``svg`` or ``pdf``; each figure's data is saved beside it
+            as CSV.
 
     Returns:
         The paths written and whether every claim passed.
@@ -58,7 +60,7 @@ def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None =
                        done_weight=RUN_SHARE)
     scalar = run_scalar_test(plan.scalar_duration)
     metrics = build_metrics(plan, outputs, q0s, scalar)
-    figures = make_figures(outputs, scalar, metrics["sweep"], out_dir)
+    figures = make_figures(outputs, scalar, metrics["sweep"], out_dir, figure_format)
     if progress is not None:
         progress("figures", (1.0 + RUN_SHARE) / 2)
     metrics.update({"figures": {name: path.name for name, path in figures.items()},

@@ -1,0 +1,204 @@
+r"""Your own external torque and reference as plain Python functions.
+
+Two registered blocks wrap a function, validated like every other block: shape and
+finiteness are checked on a probe call when the block is built, the shape on every call
+after (a non-finite torque during a run stops it as diverged, keeping the steps before it):
+
+``environment = "function"``
+    ``fn(t, q, dq) -> tau_ext``: t [s], q (nq,), q̇ (nv,) [rad/s] give the true external joint
+    torque (nv,) [N m] acting on the plant (the observer never sees it).
+``reference = "function"``
+    ``fn(t) -> (q_d, dq_d, ddq_d)``: t [s] gives the desired joint coordinates θ_d (nv,)
+    [rad or m] and their first two derivatives (mapped to q_d like every reference).
+
+From Python, pass the function itself: ``simulate(config, environment=fn, reference=fn)``
+(or build the blocks with :func:`torque_function` / :func:`reference_function`). In a TOML
+file or on the command line, name it by import path: ``environment = "function"`` with
+``environment_params.function = "my_module:my_force"`` (``--env-param
+function=my_module:my_force``). A function passed directly is recorded by the same import
+path; a lambda or a local function cannot be re-imported, so such a run's ``config.toml``
+does not reproduce it (its metadata says so).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable
+
+import numpy as np
+
+from .environments import ENVIRONMENTS, Environment
+from .exceptions import ConfigError
+from .model import RobotModel
+from .parameters import Params, param
+from .references import REFERENCES, Reference
+
+TorqueFunction = Callable[[float, np.ndarray, np.ndarray], Any]
+ReferenceFunction = Callable[[float], tuple[Any, Any, Any]]
+
+
+def import_path(fn: Callable[..., Any]) -> str:
+    """``module:qualname`` of a function, the form ``load_function`` reads back."""
+    return f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
+
+
+def reimportable(fn: Callable[..., Any]) -> bool:
+    """Whether ``load_function(import_path(fn))`` gives ``fn`` back."""
+    try:
+        return load_function(import_path(fn), "function") is fn
+    except ConfigError:
+        return False
+
+
+def load_function(path: str, owner: str) -> Callable[..., Any]:
+    """The function named ``module:name`` (``name`` may be dotted, e.g. ``Class.method``).
+
+    Raises:
+        ConfigError: malformed path, module not importable, name missing or not callable.
+    """
+    module_name, sep, attr = path.partition(":")
+    if not sep or not module_name or not attr:
+        raise ConfigError(f"function {path!r} must be written 'module:name'", owner)
+    try:
+        obj: Any = importlib.import_module(module_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"cannot import {path!r}: {exc}", owner) from None
+    if not callable(obj):
+        raise ConfigError(f"{path!r} is not callable", owner)
+    return obj
+
+
+def _with_function(params: Any, fn: Callable[..., Any]) -> dict[str, Any]:
+    """The parameters with ``function`` set to fn's import path (other keys kept, checked)."""
+    values = params.to_dict() if isinstance(params, Params) else dict(params or {})
+    return {**values, "function": import_path(fn)}
+
+
+def _vector(value: Any, n: int, what: str, owner: str, t: float,
+            finite: bool = True) -> np.ndarray:
+    """``value`` as a float vector of n entries (finite if ``finite``), or a ConfigError."""
+    try:
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{what} at t = {t:g} s is {value!r}, not {n} numbers", owner) \
+            from None
+    if x.shape != (n,):
+        raise ConfigError(f"{what} at t = {t:g} s has shape {x.shape}; expected ({n},)", owner)
+    if finite and not np.all(np.isfinite(x)):
+        raise ConfigError(f"{what} at t = {t:g} s is not finite: {x.tolist()}", owner)
+    return x
+
+
+class FunctionTorqueParams(Params):
+    """A user function giving the external torque."""
+
+    owner = "environment.function"
+    function: str = param("", doc="import path 'module:name' of fn(t, q, dq) -> tau_ext [N m]")
+
+
+VISCOUS_DAMPING = 0.5  # [N m s/rad] of viscous_medium
+
+
+def viscous_medium(t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """An example torque function for any arm: a viscous medium, τ_ext = −c q̇ (c = 0.5 N m s).
+
+    Usable as ``environment_params.function = "arbitrary_time.user_functions:viscous_medium"``.
+    """
+    return -VISCOUS_DAMPING * np.asarray(dq)
+
+
+class FunctionTorque(Environment):
+    r""":math:`\tau_{ext} = f(t, q, \dot q)`, a user function (checked: nv values, finite at
+    the probe call; a non-finite value during a run stops it as diverged).
+    """
+
+    name = "function"
+    description = "your function fn(t, q, dq) -> tau_ext (environment_params.function)"
+    Params = FunctionTorqueParams
+    contract_params = {"function": "arbitrary_time.user_functions:viscous_medium"}
+
+    def __init__(self, model: RobotModel, params: Any = None,
+                 fn: TorqueFunction | None = None) -> None:
+        if fn is not None:
+            params = _with_function(params, fn)
+        super().__init__(model, params)
+        if fn is None:
+            if not self.params.function:
+                raise ConfigError("environment 'function' needs environment_params.function "
+                                  "= 'module:name' (or pass the function from Python)",
+                                  self.Params.owner)
+            fn = load_function(self.params.function, self.Params.owner)
+        self.fn = fn
+        self._where = f"{self.Params.owner} {self.params.function}"
+        zero = np.zeros(model.nv)
+        _vector(fn(0.0, model.home(), zero.copy()), self.nv, "tau_ext", self._where, 0.0)
+
+    def torque(self, t, q, dq, out) -> None:
+        """Call the function (on copies of q, q̇); a non-finite value is left to the
+        simulator's divergence check, which stops the run and keeps the steps before it.
+        """
+        value = self.fn(t, q.copy(), dq.copy())
+        out[:] = _vector(value, self.nv, "tau_ext", self._where, t, finite=False)
+
+
+class FunctionReferenceParams(Params):
+    """A user function giving the desired trajectory."""
+
+    owner = "reference.function"
+    function: str = param("", doc="import path 'module:name' of fn(t) -> (q_d, dq_d, ddq_d)")
+
+
+class FunctionReference(Reference):
+    """θ_d(t), θ̇_d(t), θ̈_d(t) from a user function, sampled one time at a time."""
+
+    name = "function"
+    description = "your function fn(t) -> (q_d, dq_d, ddq_d) (reference_params.function)"
+    Params = FunctionReferenceParams
+
+    def __init__(self, model: RobotModel, params: Any = None,
+                 fn: ReferenceFunction | None = None) -> None:
+        if fn is not None:
+            params = _with_function(params, fn)
+        super().__init__(model, params)
+        if fn is None:
+            if not self.params.function:
+                raise ConfigError("reference 'function' needs reference_params.function = "
+                                  "'module:name' (or pass the function from Python)",
+                                  self.Params.owner)
+            fn = load_function(self.params.function, self.Params.owner)
+        self.fn = fn
+        self._where = f"{self.Params.owner} {self.params.function}"
+        self.joint_coordinates(np.zeros(1))  # probe: fail early
+
+    def joint_coordinates(self, t):
+        n = self.nv
+        out = np.empty((3, len(t), n))
+        for k, tk in enumerate(np.asarray(t, dtype=float)):
+            value = self.fn(float(tk))
+            if not isinstance(value, (tuple, list)) or len(value) != 3:
+                raise ConfigError(f"the reference function must return (q_d, dq_d, ddq_d); at "
+                                  f"t = {tk:g} s it returned {value!r:.80}", self._where)
+            for i, (part, name) in enumerate(zip(value, ("q_d", "dq_d", "ddq_d"))):
+                out[i, k] = _vector(part, n, name, self._where, float(tk))
+        return out[0], out[1], out[2]
+
+
+def torque_function(model: RobotModel, fn: TorqueFunction) -> FunctionTorque:
+    """An environment block from ``fn(t, q, dq) -> tau_ext`` (validated on a probe call)."""
+    return FunctionTorque(model, fn=fn)
+
+
+def reference_function(model: RobotModel, fn: ReferenceFunction) -> FunctionReference:
+    """A reference block from ``fn(t) -> (q_d, dq_d, ddq_d)`` (validated on a probe call)."""
+    return FunctionReference(model, fn=fn)
+
+
+def is_user_function(value: Any) -> bool:
+    """Whether a config value is a function to wrap (not a registered name)."""
+    return callable(value) and not isinstance(value, (str, type))
+
+
+ENVIRONMENTS.setdefault(FunctionTorque.name, FunctionTorque)
+REFERENCES.setdefault(FunctionReference.name, FunctionReference)
