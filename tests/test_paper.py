@@ -29,7 +29,7 @@ TORQUE_TOLERANCE = 0.05  # relative, against paper-notes §12's peak torques
 REFERENCE_E1 = {"1/7": 0.72, "1/5": 0.93, "1/3": 1.26, "1/2": 1.49}
 REFERENCE_S_EC = 1.22
 REFERENCE_PEAK_TORQUE = {"base": 307.0, "fast_tec": 5.7e3}
-ROW = re.compile(r"^\| `([^`]+)` \|.*\| (PASS|FAIL) \|$")
+ROW = re.compile(r"^\| `([^`]+)` \|.*\| (PASS|FAIL|n/a) \|$")
 
 
 @pytest.fixture(scope="module")
@@ -77,11 +77,53 @@ def test_report_verdicts_agree_with_metrics(paper):
     text = out.report.read_text()
     from_report = {m.group(1): m.group(2) for line in text.splitlines()
                    if (m := ROW.match(line))}
-    from_json = {c["id"]: "PASS" if c["pass"] else "FAIL" for c in metrics["claims"]}
+    verdict = {True: "PASS", False: "FAIL", None: "n/a"}
+    from_json = {c["id"]: verdict[c["pass"]] for c in metrics["claims"]}
     assert from_report == from_json
     overall = "PASS" if metrics["passed"] else "FAIL"
     assert f"**Overall: {overall}:" in text
-    assert out.passed == metrics["passed"] == all(c["pass"] for c in metrics["claims"])
+    assert out.passed == metrics["passed"] == all(c["pass"] is not False
+                                                  for c in metrics["claims"])
+
+
+def test_runs_that_leave_their_joint_range_are_not_judged(paper):
+    _, metrics, _ = paper
+    robots = {r["run"]: r for r in metrics["robots"]}
+    for c in metrics["claims"]:
+        run = robots.get(c.get("experiment"))
+        if run is None:
+            continue
+        if run["joints_out_of_range"]:
+            assert c["pass"] is None and "left the URDF range" in c["not_applicable"]
+            assert c["measured_pass"] in (True, False)
+        else:
+            assert c["pass"] in (True, False) and "not_applicable" not in c
+    # measured: the paper's anti-restoring spring throws Panda's wrist out of its range
+    assert robots["panda_joint_spring"]["joints_out_of_range"]
+
+
+def test_s_ec_and_force_verdicts_at_two_bands(paper):
+    out, metrics, _ = paper
+    text = out.report.read_text()
+    for c in metrics["claims"]:
+        if c["kind"] == "settling" and c.get("quantity") in ("s_ec", "force_error"):
+            assert [b["band"] for b in c["at_bands"]] == [1e-3, 1e-4], c["id"]
+            tighter = c["at_bands"][1]["measured_s"]
+            looser = c["at_bands"][0]["measured_s"]
+            assert tighter is None or (looser is not None and tighter >= looser), c["id"]
+            assert f"`{c['id']}`" in text
+    assert "at band 0.001: " in text and ", 0.0001: " in text
+
+
+def test_fig5_states_the_peak_efforts(paper):
+    _, metrics, _ = paper
+    claims = {c["id"]: c for c in metrics["claims"]}
+    peaks = metrics["scalar_test"]["peak_abs_u"]
+    assert claims["fig5a.ours"]["peak_abs_u"] == peaks["ours"]
+    assert claims["fig5a.predefined"]["peak_abs_u"] == peaks["predefined"]
+    effort = claims["fig5b.same_effort"]
+    assert effort["pass"] == (abs(peaks["ours"] - peaks["predefined"])
+                              <= 0.1 * max(peaks.values()))
 
 
 def test_default_run_is_not_the_oracle(paper):

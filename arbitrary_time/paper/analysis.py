@@ -97,10 +97,14 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
     out += [
         C.scalar_claim("fig5a.ours", "Fig. 5", "scalar test, ours: e reaches 0 within its "
                        "Lemma-1 bound (< T_c)", scalar["ours"].t, scalar["ours"].e,
-                       scalar["ours"].bound_s, "Lemma 1: T_c (1 − exp(−|e(0)|^ρ))"),
+                       scalar["ours"].bound_s, "Lemma 1: T_c (1 − exp(−|e(0)|^ρ))",
+                       scalar["ours"].u),
         C.scalar_claim("fig5a.predefined", "Fig. 5", "scalar test, [13]: e reaches 0 within "
                        "T_c", scalar["predefined"].t, scalar["predefined"].e,
-                       scalar["predefined"].bound_s, "T_c"),
+                       scalar["predefined"].bound_s, "T_c", scalar["predefined"].u),
+        C.effort_claim("fig5b.same_effort", "Fig. 5", "scalar test: both laws use the same "
+                       "control force (peak ‖u‖∞), the premise of the comparison",
+                       scalar["ours"].u, scalar["predefined"].u),
         C.settling_claim("fig5c.s_ec[13]", "Fig. 5", "[13]'s s_ec within its T_c",
                          "predefined_time", pt, "s_ec"),
         C.faster_claim("fig5d.faster", "Fig. 5", "ours: e1 settles before [13]'s", base, pt),
@@ -160,12 +164,20 @@ def robot_metrics(outputs: Mapping[str, RunOutput]) -> tuple[list[dict[str, Any]
         result = outputs[name].result()
         section = f"{robot} / {env}" + ("" if offset is None else
                                          f", initial offset {offset:g} rad")
+        row = robot_row(outputs[name], robot, env)
+        out = row["joints_out_of_range"]
+        reason = ""
+        if out:
+            worst = max(out, key=out.get)
+            reason = (f"{len(out)} joint(s) left the URDF range, {worst} by {out[worst]:.3g} "
+                      f"rad: the run is not a physical motion of this robot")
         for quantity, text in (("e1", "e1 within T_ec1 + T_ec2"),
                                ("force_error", "force estimate within T_o2"),
                                ("s_ec", "s_ec within its Lemma-1 bound")):
-            claims.append(C.settling_claim(f"{name}.{quantity}", section, text, name, result,
-                                           quantity))
-        rows.append(robot_row(outputs[name], robot, env))
+            claim = C.settling_claim(f"{name}.{quantity}", section, text, name, result,
+                                     quantity)
+            claims.append(C.not_applicable(claim, reason) if reason else claim)
+        rows.append(row)
     return rows, claims
 
 
@@ -293,6 +305,8 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
             "scalar_band": C.SCALAR_BAND,
             "ratio_time_s": C.RATIO_TIME, "ratio_factor": C.RATIO_FACTOR,
             "flattening_tolerance": C.FLATTENING_TOLERANCE,
+            "effort_tolerance": C.EFFORT_TOLERANCE,
+            "sensitivity_bands": list(C.SENSITIVITY_BANDS),
         },
         "parameters": parameter_table(base),
         "runs": runs,
@@ -302,7 +316,7 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
         "sweep": sweep,
         "robots": robots,
         "claims": claims,
-        "passed": all(c["pass"] for c in claims),
+        "passed": all(c["pass"] is not False for c in claims),
     }
 
 

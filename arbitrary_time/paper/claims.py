@@ -20,10 +20,12 @@ import numpy as np
 
 from ..metrics import (
     BANDS,
+    bound_for,
     error_norm,
     max_or_none,
     measure,
     settling_time,
+    switch_mask,
 )
 from ..results import SimulationResult
 
@@ -31,6 +33,35 @@ RATIO_TIME = 2.0  # [s] Fig. 5(d): where |e1| of ours and of [13] are compared
 RATIO_FACTOR = 10.0  # Fig. 5(d): [13]'s |e1(RATIO_TIME)| must be this many times ours
 FLATTENING_TOLERANCE = 0.25  # Fig. 2(d): allowed relative deviation from the quasi-static value
 SCALAR_BAND = 1e-6  # Fig. 5(a): |e| band of the scalar test
+SENSITIVITY_BANDS = (1e-3, 1e-4)  # s_ec and force verdicts are also shown at these bands
+EFFORT_TOLERANCE = 0.1  # Fig. 5(a, b): "the same control force" = peak |u| within ±10 %
+
+
+def band_sensitivity(result: SimulationResult, quantity: str,
+                     bands: Sequence[float] = SENSITIVITY_BANDS) -> list[dict[str, Any]]:
+    """The settling time and verdict of ``quantity`` at each of ``bands`` (same bound, same
+    switch windows as the claim), so that a reader sees how much a verdict hangs on its band.
+    """
+    t = result["t"]
+    norm = error_norm(result, quantity)
+    if quantity == "force_error":
+        norm = np.where(switch_mask(result), 0.0, norm)
+    bound = bound_for(result, quantity)[0]
+    out = []
+    for band in bands:
+        measured = settling_time(t, norm, band)
+        ok = None if bound is None else bool(result.status == "completed"
+                                             and measured is not None and measured <= bound)
+        out.append({"band": band, "measured_s": measured, "pass": ok})
+    return out
+
+
+def not_applicable(claim: dict[str, Any], reason: str) -> dict[str, Any]:
+    """Mark a claim not applicable (verdict None), keeping what it measured and why."""
+    claim["measured_pass"] = claim["pass"]
+    claim["pass"] = None
+    claim["not_applicable"] = reason
+    return claim
 
 
 def settling_claim(claim_id: str, section: str, text: str, experiment: str,
@@ -39,6 +70,8 @@ def settling_claim(claim_id: str, section: str, text: str, experiment: str,
     claim = {"id": claim_id, "section": section, "text": text, "kind": "settling",
              "experiment": experiment, "status": result.status}
     claim.update(measure(result, quantity))
+    if quantity in ("s_ec", "force_error"):
+        claim["at_bands"] = band_sensitivity(result, quantity)
     return claim
 
 
@@ -100,14 +133,29 @@ def flattening_claim(claim_id: str, section: str, text: str, result: SimulationR
 
 
 def scalar_claim(claim_id: str, section: str, text: str, t: np.ndarray, e: np.ndarray,
-                 bound: float, bound_name: str) -> dict[str, Any]:
-    """A claim that the scalar test's |e| settles into SCALAR_BAND within ``bound``."""
+                 bound: float, bound_name: str, u: np.ndarray) -> dict[str, Any]:
+    """A claim that the scalar test's |e| settles into SCALAR_BAND within ``bound``; records
+    the peak control effort max |u| beside it.
+    """
     measured = settling_time(t, e, SCALAR_BAND)
     return {"id": claim_id, "section": section, "text": text, "kind": "settling",
             "quantity": "e", "band": SCALAR_BAND, "unit": "", "measured_s": measured,
             "bound_s": bound, "bound_name": bound_name, "first_entry_s": None,
             "peak_after_bound": max_or_none(np.abs(e[t >= bound])),
+            "peak_abs_u": float(np.max(np.abs(u))),
             "pass": bool(measured is not None and measured <= bound)}
+
+
+def effort_claim(claim_id: str, section: str, text: str, ours: np.ndarray,
+                 other: np.ndarray) -> dict[str, Any]:
+    """Fig. 5(a, b)'s premise: both laws use the same control force, i.e. their peak |u|
+    agree within EFFORT_TOLERANCE (relative to the larger).
+    """
+    peaks = float(np.max(np.abs(ours))), float(np.max(np.abs(other)))
+    spread = abs(peaks[0] - peaks[1]) / max(peaks)
+    return {"id": claim_id, "section": section, "text": text, "kind": "effort",
+            "ours": peaks[0], "other": peaks[1], "spread": spread,
+            "tolerance": EFFORT_TOLERANCE, "pass": bool(spread <= EFFORT_TOLERANCE)}
 
 
 def aggregate_claim(claim_id: str, section: str, text: str, values: Sequence[float | None],

@@ -52,7 +52,11 @@ def _table(header: Iterable[str], rows: Iterable[Iterable[Any]]) -> list[str]:
 
 def _header(m: Mapping[str, Any]) -> list[str]:
     claims = m["claims"]
-    passed = sum(c["pass"] for c in claims)
+    passed = sum(c["pass"] is True for c in claims)
+    failed = sum(c["pass"] is False for c in claims)
+    skipped = len(claims) - passed - failed
+    tally = f"{passed} of {len(claims)} claims pass, {failed} fail" + \
+        (f", {skipped} not applicable (see below)" if skipped else "")
     obs = m["default_observer"]
     versions = ", ".join(f"{k} {v}" for k, v in m["versions"].items())
     robot = m["parameters"]["robot"]
@@ -69,7 +73,7 @@ def _header(m: Mapping[str, Any]) -> list[str]:
         f"`{obs['rate_source']}`; oracle: **{'yes' if obs['oracle'] else 'no'}** "
         "(the oracle appears only as the labelled ablation run `oracle`).",
         "",
-        f"**Overall: {VERDICT[m['passed']]}: {passed} of {len(claims)} claims pass.**",
+        f"**Overall: {VERDICT[m['passed']]}: {tally}.**",
         "",
     ]
 
@@ -95,8 +99,14 @@ def _conventions(m: Mapping[str, Any]) -> list[str]:
         "band, and the more so on light joints (large M⁻¹).",
         f"- Fig. 5(d): [13]'s ‖e1‖ at t = {c['ratio_time_s']:g} s must be at least "
         f"{c['ratio_factor']:g}× ours. Fig. 5(a): the scalar error band is "
-        f"{c['scalar_band']:g}. Fig. 2(d): the measured drop of q1r's positive peak must lie "
-        f"within ±{c['flattening_tolerance']:.0%} of the quasi-static ke/(Kd + ke).",
+        f"{c['scalar_band']:g}; Fig. 5(b)'s \"same control force\" is judged as peak ‖u‖∞ of "
+        f"the two laws within ±{c.get('effort_tolerance', 0.1):.0%}. Fig. 2(d): the measured "
+        f"drop of q1r's positive peak must lie within ±{c['flattening_tolerance']:.0%} of the "
+        "quasi-static ke/(Kd + ke).",
+        f"- Band sensitivity: every s_ec and force verdict is also given at the bands "
+        f"{' and '.join(f'{b:g}' for b in c.get('sensitivity_bands', []))} (same bound, same "
+        "switch windows), so that a verdict that hangs on its band is visible.",
+        "- A run whose joints leave their URDF range has its claims marked not applicable.",
         "",
     ]
 
@@ -118,6 +128,15 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
         if not c["pass"] and c.get("force_error_while_outside") is not None:
             measured += (f"; force error meanwhile up to "
                          f"{_g(c['force_error_while_outside'], 'N m')}")
+        if c.get("at_bands"):
+            measured += "; at band " + ", ".join(
+                f"{b['band']:g}: {_s(b['measured_s'])} {VERDICT[b['pass']]}"
+                for b in c["at_bands"])
+        if c.get("peak_abs_u") is not None:
+            measured += f"; peak control effort ‖u‖∞ = {c['peak_abs_u']:.3g}"
+        if c.get("not_applicable"):
+            measured += (f"; NOT APPLICABLE ({c['not_applicable']}; measured verdict "
+                         f"{VERDICT[c['measured_pass']]})")
         return band, measured, f"{_s(c['bound_s'])} ({c['bound_name']})"
     if kind == "aggregate":
         unsettled = f", {c['unsettled']} never settle" if c["unsettled"] else ""
@@ -136,6 +155,9 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
     if kind == "faster":
         return (_g(c["band"], c["unit"]), f"ours {_s(c['ours_s'])}, [13] {_s(c['other_s'])}",
                 "ours earlier")
+    if kind == "effort":
+        return ("—", f"peak ‖u‖∞: ours {c['ours']:.3g}, [13] {c['other']:.3g} "
+                f"(differ by {c['spread']:.0%})", f"within ±{c['tolerance']:.0%}")
     if kind == "flattening":
         return ("—", f"peak lowered by {c['measured']:.2%}",
                 f"{c['predicted']:.2%} ± {c['tolerance']:.0%}")
@@ -156,16 +178,22 @@ def _claims(m: Mapping[str, Any]) -> list[str]:
 
 
 def _failures(m: Mapping[str, Any]) -> list[str]:
-    failed = [c for c in m["claims"] if not c["pass"]]
-    if not failed:
-        return []
+    failed = [c for c in m["claims"] if c["pass"] is False]
+    skipped = [c for c in m["claims"] if c.get("not_applicable")]
     force_band = m["bands"]["force_error"]
-    lines = ["## Failed claims", ""]
+    lines = ["## Failed claims", ""] if failed else []
     for c in failed:
         band, measured, bound = _claim_cells(c)
         lines.append(f"- `{c['id']}` ({c['section']}: {c['text']}): measured {measured}; "
                      f"bound {bound}.{_diagnosis(c, force_band)}")
-    return lines + [""]
+    if skipped:
+        lines += ["", "## Claims not applicable", "",
+                  "A run whose joints leave their URDF range (the simulator does not enforce "
+                  "joint limits) is not a motion the robot can make, so its claims are not "
+                  "judged; what they measured is kept in the table and in metrics.json.", ""]
+        lines += [f"- `{c['id']}`: {c['not_applicable']} (measured verdict "
+                  f"{VERDICT[c['measured_pass']]})." for c in skipped]
+    return lines + ([""] if lines else [])
 
 
 def _diagnosis(c: Mapping[str, Any], force_band: Mapping[str, Any]) -> str:
