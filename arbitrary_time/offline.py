@@ -71,7 +71,7 @@ def observe(observer: Observer, t: np.ndarray, q: np.ndarray, dq: np.ndarray,
     out[0] = observer.tau_ext_hat
     for k in range(1, n):
         true = tau_ext[k] if observer.reads_true_torque and tau_ext is not None else None
-        out[k] = observer.update(q[k], dq[k], tau[k - 1], tau_ext_true=true)
+        out[k] = observer.update(q[k], dq[k], tau[k - 1], tau_ext=true)
     return out
 
 
