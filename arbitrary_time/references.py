@@ -15,7 +15,6 @@ from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from .block import Block, lookup
 from .exceptions import ConfigError
@@ -143,6 +142,8 @@ class CSVTrajectory(Reference):
         self.t, self.y = data[:, 0], data[:, 1:]
         # natural cubic spline (zero second derivative at both ends): a tridiagonal system,
         # solved by scipy in O(n) time and memory
+        from scipy.interpolate import CubicSpline  # imported here: ~30 MB only CSV runs need
+
         self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
         self.path = path
 
