@@ -106,6 +106,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-source", choices=tuple(RATE_SOURCES),
                    help="shortcut for --observer-param rate_source=NAME (oracle is an ablation "
                         "that reads the true torque)")
+    p.add_argument("--scenario", metavar="NAME",
+                   help="start from a named contact task (see 'atc-sim list'), built for "
+                        "--robot; flags override it")
     p.add_argument("--reference-csv", metavar="PATH",
                    help="CSV trajectory (columns t, one per joint); implies --reference csv")
     for old, new in (("--ee-frame", "--env-param frame=NAME"),
@@ -196,7 +199,17 @@ def _config_from_args(args: argparse.Namespace):
     from .cli_options import config_changes, merge_into_table
     from .config import SimulationConfig, load_config_file
 
-    config = load_config_file(args.config) if args.config else SimulationConfig()
+    if args.scenario and args.config:
+        raise ConfigError("--scenario and --config both give a base configuration", "--scenario")
+    if args.scenario:
+        from .scenarios import scenario_config
+
+        if args.urdf:
+            raise ConfigError("scenarios are built for registered robots (--robot)",
+                              "--scenario")
+        config = scenario_config(args.scenario, args.robot or "panda")
+    else:
+        config = load_config_file(args.config) if args.config else SimulationConfig()
     changes = config_changes(args, config)
     if args.robot or args.urdf:
         changes["robot"] = args.robot or os.path.abspath(Path(args.urdf).expanduser())
@@ -320,11 +333,12 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from .controllers import CONTROLLERS, AdmittanceModel
+    from .controllers import ADMITTANCE_MODELS, CONTROLLERS
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS, RATE_SOURCES
     from .references import REFERENCES
     from .robots import ROBOTS
+    from .scenarios import DESCRIPTIONS
 
     print("robots:")
     for name, entry in ROBOTS.items():
@@ -335,7 +349,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
     sections: list[tuple[str, Mapping[str, Any]]] = [
         ("observers (--observer-param)", OBSERVERS),
         ("controllers (--controller-param)", CONTROLLERS),
-        ("admittance (--admittance-param)", {"admittance": AdmittanceModel}),
+        ("admittance models (--admittance-model, --admittance-param)", ADMITTANCE_MODELS),
         ("environments (--env-param)", ENVIRONMENTS),
         ("references (--reference-param)", REFERENCES)]
     for title, registry in sections:
@@ -347,6 +361,9 @@ def _cmd_list(args: argparse.Namespace) -> int:
                     value = list(default) if isinstance(default, tuple) else default
                     unit = f" [{unit}]" if unit else ""
                     print(f"      {key} = {value!r}{unit}  {doc}")
+    print("scenarios (--scenario, on --robot):")
+    for name, text in DESCRIPTIONS.items():
+        print(f"  {name:20s} {text}")
     return EXIT_OK
 
 
@@ -398,9 +415,12 @@ def _replay_extras(result, model) -> dict[str, Any]:
         extras["q_ghost"] = result["q_r"]
     if "f_ext" in result and "contact_point" in result:
         points = result["contact_point"]
-        frame = result.metadata.get("config", {}).get("environment_params", {}).get("frame")
-        hat = estimated_contact_force(model, result["q"], result["tau_ext_hat"],
-                                      frame or model.default_ee_frame())
+        if "f_hat" in result:  # the in-loop estimate at the contact frame
+            hat = np.asarray(result["f_hat"])[:, :3]
+        else:
+            frame = result.metadata.get("config", {}).get("environment_params", {}).get("frame")
+            hat = estimated_contact_force(model, result["q"], result["tau_ext_hat"],
+                                          frame or model.default_ee_frame())
         extras["forces"] = {"true": (points, result["f_ext"]),
                             "estimated": (points, np.asarray(hat))}
     config = result.metadata.get("config", {})

@@ -145,7 +145,8 @@ def config_changes(args: argparse.Namespace, config: SimulationConfig) -> dict[s
         if field.metadata.get("kind") != "table":
             continue
         pairs = given.get(name, [])
-        choice = name[: -len(TABLE_SUFFIX)]
+        choice = "admittance_model" if name == "admittance_params" else \
+            name[: -len(TABLE_SUFFIX)]
         same = choice not in fields or changes.get(choice, getattr(config, choice)) \
             == getattr(config, choice)
         table: dict[str, Any] = dict(getattr(config, name)) if same else {}

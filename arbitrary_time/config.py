@@ -60,9 +60,12 @@ class SimulationConfig(Params):
         {}, doc="controller parameter, e.g. T_ec1=1.5", kind="table")
     admittance: bool = param(True, doc="reshape q_d by the admittance model (Eq. 2); "
                              "--no-admittance tracks q_d directly")
+    admittance_model: str = param(
+        "joint", doc="joint: Eq. (2) in joint space (the paper's); task: task-space admittance "
+        "on the estimated wrench (needs a task reference)", registry="admittance")
     admittance_params: Mapping[str, Any] = param(
-        {}, doc="admittance parameter Md, Cd or Kd (1 or nv values)", kind="table",
-        registry="admittance")
+        {}, doc="admittance model parameter, e.g. Kd=500 (see 'atc-sim list --params')",
+        kind="table", registry="admittance")
     environment: str = param("joint_spring", doc="environment producing the true external "
                              "torque", registry="environment")
     environment_params: Mapping[str, Any] = param(
@@ -87,13 +90,18 @@ class SimulationConfig(Params):
     def _validate_blocks(self) -> None:
         """Names exist in their registries and parameters are in range (robot-independent)."""
         for name, registry in block_registries().items():
-            key = getattr(self, name)
-            if not isinstance(key, str):  # a block without a choice (admittance: on/off)
-                key = name
+            key = self.admittance_model if name == "admittance" else getattr(self, name)
             if key not in registry:
-                raise ConfigError(f"unknown {name} {key!r}; choose from "
+                what = "admittance model" if name == "admittance" else name
+                raise ConfigError(f"unknown {what} {key!r}; choose from "
                                   f"{', '.join(registry)}", name)
             registry[key].Params.from_mapping(getattr(self, f"{name}_params"))
+        task_ref = block_registries()["reference"][self.reference].task_space
+        if task_ref != block_registries()["admittance"][self.admittance_model].task_space:
+            raise ConfigError(f"reference {self.reference!r} is "
+                              f"{'a task-space' if task_ref else 'a joint-space'} trajectory; "
+                              f"it needs admittance_model = "
+                              f"{'task' if task_ref else 'joint'}", "admittance_model")
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -138,13 +146,13 @@ class SimulationConfig(Params):
 
 def block_registries() -> dict[str, Mapping[str, Any]]:
     """The registry behind each ``<name>`` / ``<name>_params`` pair of fields."""
-    from .controllers import CONTROLLERS, AdmittanceModel
+    from .controllers import ADMITTANCE_MODELS, CONTROLLERS
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS
     from .references import REFERENCES
 
     return {"observer": OBSERVERS, "controller": CONTROLLERS, "environment": ENVIRONMENTS,
-            "reference": REFERENCES, "admittance": {"admittance": AdmittanceModel}}
+            "reference": REFERENCES, "admittance": ADMITTANCE_MODELS}
 
 
 def _torque_limit(value: Any) -> str | tuple[float, ...]:

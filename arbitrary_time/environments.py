@@ -156,14 +156,19 @@ class ContactParams(Params):
     """A penalty contact at an end-effector frame."""
 
     owner = "environment.contact"
-    kind: str = param("plane", doc="a plane the frame cannot enter, or a spring to an anchor",
-                      choices=("plane", "spring"))
+    kind: str = param("plane", doc="a plane the frame cannot enter, a spring to an anchor, or "
+                      "a prescribed force on the tool (a push)",
+                      choices=("plane", "spring", "force"))
     frame: str = param("", doc="contact frame; '' = the robot's end effector")
     stiffness: float = param(1000.0, "nonneg", "N/m", "penalty stiffness")
     damping: float = param(10.0, "nonneg", "N s/m", "penalty damping")
     point: tuple = param((), "any", "m", "plane point / spring anchor; () = frame at home")
     normal: tuple = param((0.0, 0.0, 1.0), "any", "", "plane normal (pointing out of the wall)")
     offset: float = param(0.05, "any", "m", "shift of the default point along -normal")
+    force: tuple = param((10.0, 0.0, 0.0), "any", "N", "force of the push (kind 'force')")
+    t0: float = param(0.5, "nonneg", "s", "start of the push")
+    rise: float = param(0.2, "positive", "s", "ramp time of the push, up and down")
+    hold: float = param(1.0, "nonneg", "s", "time the push is held at full force")
 
 
 class EndEffectorContact(Environment):
@@ -171,13 +176,16 @@ class EndEffectorContact(Environment):
 
     plane: :math:`f = \max(0, k\,d + c\,\dot d)\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`
     (:math:`\dot d = -\dot x\cdot n`, so the damping resists penetration);
-    spring: :math:`f = -k(x - x_0) - c\,\dot x`.
+    spring: :math:`f = -k(x - x_0) - c\,\dot x`;
+    force: :math:`f = s(t)\,f_0`, s rising from 0 to 1 as :math:`(1 - \cos)/2` over ``rise``
+    from ``t0``, held for ``hold``, falling back the same way (a person's push).
     """
 
     name = "contact"
     description = "end-effector contact: a plane or a spring at a frame (J^T f)"
     Params = ContactParams
-    contract_params = {"offset": -0.01}  # the plane 1 cm inside the tool at home
+    contract_params = {"offset": -0.01, "t0": 0.0, "rise": 0.01}  # plane 1 cm inside the
+    # tool at home; a push from t = 0
 
     def __init__(self, model, params=None) -> None:
         super().__init__(model, params)
@@ -190,6 +198,9 @@ class EndEffectorContact(Environment):
             raise ParameterError("normal", list(prm.normal), "3 values, not all zero",
                                  self.Params.owner)
         self.normal = n / np.linalg.norm(n)
+        if len(prm.force) != 3:
+            raise ParameterError("force", list(prm.force), "3 values", self.Params.owner)
+        self.push = np.array(prm.force, dtype=float)
         if prm.point:
             if len(prm.point) != 3:
                 raise ParameterError("point", list(prm.point), "() or 3 values",
@@ -208,7 +219,9 @@ class EndEffectorContact(Environment):
         J = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
         x = d.oMf[self.frame_id].translation
         v = J @ dq
-        if prm.kind == "plane":
+        if prm.kind == "force":
+            f = self.push_profile(t) * self.push
+        elif prm.kind == "plane":
             depth = float((self.point - x) @ self.normal)
             mag = prm.stiffness * depth - prm.damping * float(v @ self.normal) \
                 if depth > 0.0 else 0.0
@@ -218,6 +231,18 @@ class EndEffectorContact(Environment):
         self.signals["f_ext"][:] = f
         self.signals["contact_point"][:] = x
         np.dot(J.T, f, out=out)
+
+    def push_profile(self, t: float) -> float:
+        """s(t) in [0, 1] of the ``force`` kind."""
+        p = self.params
+        u = t - p.t0
+        if u <= 0.0 or u >= 2 * p.rise + p.hold:
+            return 0.0
+        if u < p.rise:
+            return 0.5 * (1.0 - np.cos(np.pi * u / p.rise))
+        if u <= p.rise + p.hold:
+            return 1.0
+        return 0.5 * (1.0 + np.cos(np.pi * (u - p.rise - p.hold) / p.rise))
 
 
 class TorqueParams(Params):

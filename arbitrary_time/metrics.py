@@ -84,7 +84,15 @@ def error_norm(result: SimulationResult, quantity: str) -> np.ndarray:
 
 
 def switch_times(result: SimulationResult) -> np.ndarray:
-    """Times at which a joint's external torque switches between zero and non-zero [s]."""
+    """Times at which the contact switches on or off [s].
+
+    With a recorded contact force (``f_ext``, an end-effector contact) the contact is on
+    while ‖f_ext‖ > 0 [N]; otherwise a joint is in contact while |τ_ext,i| > ACTIVE_THRESHOLD
+    (a joint torque J^T f crosses zero without any switch, so it is not used for the former).
+    """
+    if "f_ext" in result:
+        on = np.linalg.norm(result["f_ext"], axis=1) > ACTIVE_THRESHOLD
+        return result["t"][1:][on[1:] != on[:-1]]
     active = np.abs(result["tau_ext"]) > ACTIVE_THRESHOLD
     changed = np.any(active[1:] != active[:-1], axis=1)
     return result["t"][1:][changed]

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .block import Block, lookup
-from .exceptions import ConfigError
+from .exceptions import ConfigError, ParameterError
 from .files import read_text_bounded
 from .model import RobotModel
 from .parameters import Params, param, per_joint
@@ -27,6 +27,8 @@ MAX_CSV_BYTES = 64 * 2**20
 
 class Reference(Block, abc.ABC):
     """Base class: subclasses give θ_d, θ̇_d, θ̈_d at an array of times."""
+
+    task_space = False  # True: a Cartesian reference for the task-space admittance
 
     @abc.abstractmethod
     def joint_coordinates(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -113,16 +115,10 @@ class CSVParams(Params):
     path: str = param("", doc="CSV file with columns t, theta_1..theta_nv")
 
 
-class CSVTrajectory(Reference):
-    """A trajectory read from CSV, interpolated by natural cubic splines (C² derivatives)."""
+class _CSVSpline:
+    """Columns of a CSV file (header, then t and ``width`` values per row) as a C² spline."""
 
-    name = "csv"
-    description = "trajectory from a CSV file (t, one column per joint), cubic-spline derivatives"
-    Params = CSVParams
-
-    def __init__(self, model, params=None) -> None:
-        super().__init__(model, params)
-        path = Path(self.params.path)
+    def __init__(self, path: Path, width: int, columns: str) -> None:
         text = read_text_bounded(path, MAX_CSV_BYTES, "reference CSV", ConfigError)
         try:
             rows = list(csv.reader(io.StringIO(text, newline="")))
@@ -133,10 +129,9 @@ class CSVTrajectory(Reference):
         except ValueError as exc:
             raise ConfigError(f"the reference CSV has a non-numeric value: {exc}",
                               str(path)) from exc
-        n = model.nv
-        if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != n + 1:
-            raise ConfigError(f"expected a header and >= 2 rows of {n + 1} columns "
-                              f"(t and {n} joints)", str(path))
+        if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != width + 1:
+            raise ConfigError(f"expected a header and >= 2 rows of {width + 1} columns "
+                              f"{columns}", str(path))
         if not np.all(np.isfinite(data)) or np.any(np.diff(data[:, 0]) <= 0):
             raise ConfigError("times must be finite and strictly increasing", str(path))
         self.t, self.y = data[:, 0], data[:, 1:]
@@ -147,7 +142,7 @@ class CSVTrajectory(Reference):
         self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
         self.path = path
 
-    def joint_coordinates(self, t):
+    def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if t.size and (t[0] < self.t[0] - 1e-12 or t[-1] > self.t[-1] + 1e-12):
             raise ConfigError(f"the run spans [{t[0]:g}, {t[-1]:g}] s but the CSV covers "
                               f"[{self.t[0]:g}, {self.t[-1]:g}] s", str(self.path))
@@ -155,8 +150,235 @@ class CSVTrajectory(Reference):
         return self.spline(t), self.spline(t, 1), self.spline(t, 2)
 
 
+class CSVTrajectory(Reference):
+    """A trajectory read from CSV, interpolated by natural cubic splines (C² derivatives)."""
+
+    name = "csv"
+    description = "trajectory from a CSV file (t, one column per joint), cubic-spline derivatives"
+    Params = CSVParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        self._spline = _CSVSpline(Path(self.params.path), model.nv,
+                                  f"(t and {model.nv} joints)")
+        self.path = self._spline.path
+
+    def joint_coordinates(self, t):
+        return self._spline(t)
+
+
+# --- task-space references -------------------------------------------------------------------
+class TaskReferenceParams(Params):
+    """Shared by every task reference: the frame and the posture it starts from."""
+
+    owner = "reference.task"
+    frame: str = param("", doc="task frame; '' = the robot's end effector")
+    posture: tuple = param((), "any", "rad", "start and null-space posture (joint "
+                           "coordinates); () = home")
+
+
+class TaskReference(Reference):
+    r"""A desired position :math:`x_d(t), \dot x_d, \ddot x_d` [m, m/s, m/s²] of a frame (world
+    axes), for the task-space admittance.
+
+    :meth:`sample` returns the constant posture (the null-space target and the start
+    configuration); :meth:`task_coordinates` the Cartesian reference. Positions given as
+    offsets are relative to :attr:`origin`, the frame's position at the posture.
+    """
+
+    task_space = True
+    Params = TaskReferenceParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        p = self.params
+        self.frame = p.frame or model.default_ee_frame()
+        self.frame_id = model.frame_id(self.frame)
+        self.posture = self._per_joint(p.posture, "posture") if p.posture else \
+            model.difference(model.home(), model.neutral())
+        data = model.model.createData()
+        q = model.integrate(model.neutral(), self.posture)
+        pin.framesForwardKinematics(model.model, data, q)
+        self.origin = data.oMf[self.frame_id].translation.copy()
+
+    def joint_coordinates(self, t):
+        z = np.zeros((len(t), self.model.nv))
+        return self.posture + z, z, z.copy()
+
+    @abc.abstractmethod
+    def task_coordinates(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d (N, 3) [m], ẋ_d (N, 3) [m/s], ẍ_d (N, 3) [m/s²] at times t (N,) [s]."""
+
+    def _vector(self, values: tuple, name: str) -> np.ndarray:
+        if len(values) != 3:
+            raise ParameterError(name, list(values), "3 values", self.Params.owner)
+        return np.array(values, dtype=float)
+
+
+def min_jerk(t: np.ndarray, t0: float, duration: float) -> tuple[np.ndarray, ...]:
+    r"""Rest-to-rest time law :math:`s = 10u^3 - 15u^4 + 6u^5`, :math:`u = (t - t_0)/T` clipped
+    to [0, 1]: s, ṡ [1/s], s̈ [1/s²] (C² at both ends)."""
+    u = np.clip((t - t0) / duration, 0.0, 1.0)
+    inside = (t > t0) & (t < t0 + duration)
+    s = u ** 3 * (10 - 15 * u + 6 * u ** 2)
+    ds = np.where(inside, 30 * u ** 2 * (1 - u) ** 2 / duration, 0.0)
+    dds = np.where(inside, 60 * u * (1 - u) * (1 - 2 * u) / duration ** 2, 0.0)
+    return s, ds, dds
+
+
+class SetpointParams(TaskReferenceParams):
+    """A fixed target: the frame's position at the posture plus ``offset``."""
+
+    owner = "reference.cartesian_setpoint"
+    offset: tuple = param((0.0, 0.0, 0.0), "any", "m", "target minus the start position")
+
+
+class CartesianSetpoint(TaskReference):
+    """x_d = origin + offset for all t (the admittance spring pulls the tool there)."""
+
+    name = "cartesian_setpoint"
+    description = "task space: a fixed Cartesian target (offset from the start position)"
+    Params = SetpointParams
+
+    def task_coordinates(self, t):
+        x = self.origin + self._vector(self.params.offset, "offset")
+        z = np.zeros((len(t), 3))
+        return x + z, z, z.copy()
+
+
+class WaypointParams(TaskReferenceParams):
+    """Rest-to-rest minimum-jerk segments between waypoints (offsets from the start)."""
+
+    owner = "reference.waypoints"
+    points: tuple = param((0.0, 0.0, 0.0), "any", "m",
+                          "waypoint offsets, 3 values per point, flattened")
+    times: tuple = param((0.0,), "nonneg", "s", "arrival time of each waypoint (increasing)")
+
+
+class CartesianWaypoints(TaskReference):
+    r"""Piecewise :math:`x_d = p_{i-1} + (p_i - p_{i-1})\,s(t)` with the min-jerk s between
+    arrival times; before the first time x_d = p_0, after the last x_d = p_last."""
+
+    name = "waypoints"
+    description = "task space: minimum-jerk segments through waypoints (arrival times)"
+    Params = WaypointParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        p = self.params
+        if len(p.points) % 3 or len(p.points) // 3 != len(p.times) or not p.times:
+            raise ParameterError("points", list(p.points),
+                                 f"3 values per waypoint ({len(p.times)} times given)",
+                                 self.Params.owner)
+        self.times = np.array(p.times, dtype=float)
+        if np.any(np.diff(self.times) <= 0):
+            raise ParameterError("times", list(p.times), "strictly increasing",
+                                 self.Params.owner)
+        self.points = self.origin + np.array(p.points, dtype=float).reshape(-1, 3)
+
+    def task_coordinates(self, t):
+        x = np.repeat(self.points[:1], len(t), axis=0)
+        dx, ddx = np.zeros_like(x), np.zeros_like(x)
+        for i in range(1, len(self.times)):
+            t0, dur = self.times[i - 1], self.times[i] - self.times[i - 1]
+            s, ds, dds = min_jerk(t, t0, dur)
+            step = self.points[i] - self.points[i - 1]
+            x += np.outer(s, step)
+            dx += np.outer(ds, step)
+            ddx += np.outer(dds, step)
+        return x, dx, ddx
+
+
+class LineParams(TaskReferenceParams):
+    """A straight segment from the start position, travelled once."""
+
+    owner = "reference.line"
+    end: tuple = param((0.1, 0.0, 0.0), "any", "m", "end point minus the start position")
+    t0: float = param(0.5, "nonneg", "s", "departure time")
+    move_time: float = param(2.0, "positive", "s", "travel time (minimum-jerk)")
+
+
+class CartesianLine(TaskReference):
+    """x_d = origin + end · s(t), s the minimum-jerk law from t0 over move_time."""
+
+    name = "line"
+    description = "task space: a straight line from the start position (minimum-jerk)"
+    Params = LineParams
+
+    def task_coordinates(self, t):
+        end = self._vector(self.params.end, "end")
+        s, ds, dds = min_jerk(t, self.params.t0, self.params.move_time)
+        return self.origin + np.outer(s, end), np.outer(ds, end), np.outer(dds, end)
+
+
+class CircleParams(TaskReferenceParams):
+    """A circle through the start position, in the plane normal to ``normal``."""
+
+    owner = "reference.circle"
+    radius: float = param(0.05, "positive", "m", "radius")
+    frequency: float = param(0.2, "positive", "Hz", "revolutions per second")
+    normal: tuple = param((0.0, 0.0, 1.0), "any", "", "normal of the circle's plane")
+    toward: tuple = param((1.0, 0.0, 0.0), "any", "",
+                          "direction from the start position to the centre (in the plane)")
+
+
+class CartesianCircle(TaskReference):
+    r""":math:`x_d = c + r(-\cos\omega t\,u + \sin\omega t\,v)`, c = origin + r u, v = n × u:
+    the circle starts at the start position (its velocity there is rω along −v... +v)."""
+
+    name = "circle"
+    description = "task space: a circle in a plane through the start position"
+    Params = CircleParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        p = self.params
+        n = self._vector(p.normal, "normal")
+        u = self._vector(p.toward, "toward")
+        u = u - (u @ n) * n / max(n @ n, 1e-300)
+        if np.linalg.norm(n) < 1e-12 or np.linalg.norm(u) < 1e-12:
+            raise ParameterError("toward", list(p.toward), "not parallel to the normal, "
+                                 "neither zero", self.Params.owner)
+        n, u = n / np.linalg.norm(n), u / np.linalg.norm(u)
+        self.u, self.v = u, np.cross(n, u)
+        self.radius = float(p.radius)
+        self.omega = 2 * np.pi * p.frequency
+        self.center = self.origin + self.radius * u
+
+    def task_coordinates(self, t):
+        r, w = self.radius, self.omega
+        c, s = np.cos(w * t)[:, None], np.sin(w * t)[:, None]
+        x = self.center + r * (-c * self.u + s * self.v)
+        dx = r * w * (s * self.u + c * self.v)
+        ddx = r * w ** 2 * (c * self.u - s * self.v)
+        return x, dx, ddx
+
+
+class PoseCSVParams(TaskReferenceParams):
+    """A file of positions: a header row, then columns t [s], x, y, z [m] (world axes)."""
+
+    owner = "reference.pose_csv"
+    path: str = param("", doc="CSV file with columns t, x, y, z (absolute, world axes)")
+
+
+class PoseCSV(TaskReference):
+    """Task positions read from CSV, interpolated by natural cubic splines (C²)."""
+
+    name = "pose_csv"
+    description = "task space: positions from a CSV file (t, x, y, z), cubic splines"
+    Params = PoseCSVParams
+
+    def __init__(self, model, params=None) -> None:
+        super().__init__(model, params)
+        self._spline = _CSVSpline(Path(self.params.path), 3, "(t, x, y, z)")
+
+    def task_coordinates(self, t):
+        return self._spline(t)
+
+
 REFERENCES: dict[str, type[Reference]] = {
-    c.name: c for c in (PaperSinusoid, JointSinusoid, CSVTrajectory)
+    c.name: c for c in (PaperSinusoid, JointSinusoid, CSVTrajectory, CartesianSetpoint,
+                        CartesianLine, CartesianCircle, CartesianWaypoints, PoseCSV)
 }
 
 

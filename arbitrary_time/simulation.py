@@ -4,7 +4,9 @@ One control step k at :math:`t_k = k h`, as a digital controller runs it:
 
 1. measure :math:`q_k, \dot q_k` (plus optional sensor noise) and compute M, C, G;
 2. the observer advances over the period that ended, using the torque applied in it;
-3. the admittance model reshapes :math:`q_d(t_k)` into :math:`q_r`; the controller returns
+3. with a contact frame, the wrench estimate :math:`\hat F = (J^T)^+\hat\tau_{ext}` there;
+   the admittance model reshapes :math:`q_d(t_k)` (joint space) or :math:`x_d(t_k)` (task
+   space, driven by :math:`\hat F`) into :math:`q_r`; the controller returns
    :math:`\tau_k` (saturated if limits are set);
 4. every value is checked (non-finite or above 1e10 raises SimulationDiverged), then recorded;
 5. the plant is integrated over the period with :math:`\tau_k` held.
@@ -24,7 +26,7 @@ from numba import njit
 
 from . import __version__
 from .config import SimulationConfig
-from .controllers import AdmittanceModel, Controller, make_controller
+from .controllers import AdmittanceModel, Controller, make_admittance, make_controller
 from .environments import Environment, make_environment
 from .exceptions import (
     EXIT_INTERRUPTED,
@@ -42,6 +44,7 @@ from .references import Reference, make_reference
 from .results import SimulationResult
 from .signal_info import describe_signals
 from .signals import Signals
+from .wrench import WrenchEstimator
 
 DIVERGENCE_LIMIT = 1e10
 REFERENCE_CHUNK = 4096  # control steps of reference sampled at once
@@ -94,10 +97,16 @@ class Simulator:
                  q0: np.ndarray | None = None, dq0: np.ndarray | None = None,
                  torque_limit: np.ndarray | None = None, noise_q: float = 0.0,
                  noise_dq: float = 0.0, seed: int = 0,
-                 metadata: dict[str, Any] | None = None) -> None:
+                 metadata: dict[str, Any] | None = None,
+                 wrench: WrenchEstimator | None = None) -> None:
         self.model = model
         self.observer, self.controller, self.admittance = observer, controller, admittance
         self.environment, self.reference = environment, reference
+        self.wrench = wrench
+        self.task_space = bool(getattr(admittance, "task_space", False))
+        if self.task_space and (wrench is None or not reference.task_space):
+            raise ConfigError("the task-space admittance needs a task reference and a wrench "
+                              "estimator", "admittance_model")
         self.h = float(control_period)
         if model.nv == 0:
             raise ConfigError("every joint is locked (nv = 0): there is nothing to control",
@@ -123,6 +132,8 @@ class Simulator:
                             ("tau_ext", model.nv, True)])
         blocks = {"observer": observer.signals, "admittance": admittance.signals,
                   "controller": controller.signals, "environment": environment.signals}
+        if wrench is not None:
+            blocks["wrench"] = wrench.signals
         names = set(self.sim.recorded)
         for sig in blocks.values():
             clash = names & set(sig.recorded)
@@ -191,7 +202,11 @@ class Simulator:
         stride = max(1, self.n_steps // 200)
         tau_ext_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
-        obs_step, adm_step, ctrl_step, env_torque = obs.step, adm.step, ctrl.step, env.torque
+        obs_step, ctrl_step, env_torque = obs.step, ctrl.step, env.torque
+        task = self.task_space
+        adm_step = adm.step_task if task else adm.step
+        wrench_step = self.wrench.step if self.wrench is not None else None
+        f_hat = self.wrench.f_hat if self.wrench is not None else None
         plant_single, dt = plant.single_step, plant.dt
         env_each_step = not plant.provides_tau_ext
         oracle_tau_ext = tau_ext if oracle else None  # only the oracle ablation reads it
@@ -217,7 +232,14 @@ class Simulator:
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
                     chunk = np.arange(k, min(k + REFERENCE_CHUNK, self.n_steps)) * h
                     q_d, dq_d, ddq_d = self.reference.sample(chunk)
-                adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
+                    if task:
+                        x_d, dx_d, ddx_d = self.reference.task_coordinates(chunk)
+                if wrench_step is not None:
+                    wrench_step(q_meas, tau_ext_hat)
+                if task:
+                    adm_step(q_d[j], x_d[j], dx_d[j], ddx_d[j], f_hat)
+                else:
+                    adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
                 ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
                 if limit is not None and _saturate(tau, limit):
                     saturated += 1
@@ -253,6 +275,8 @@ class Simulator:
         self.observer.reset(q, dq, self.model.terms(q, dq))
         self.admittance.reset()
         self.controller.reset()
+        if self.wrench is not None:
+            self.wrench.reset()
         self.environment.signals.clear()
 
     def _measure(self, rng, q, dq, q_meas, dq_meas) -> None:
@@ -302,6 +326,8 @@ class Simulator:
             "controller": {"name": self.controller.name,
                            "params": self.controller.params.to_dict()},
             "signals": describe_signals(self.model, arrays),
+            "admittance": {"name": self.admittance.name, "enabled": bool(self.admittance.enabled),
+                           "params": self.admittance.params.to_dict()},
         })
         return SimulationResult(arrays, meta, status=status)
 
@@ -335,11 +361,18 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     h = config.control_period
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
-    admittance = AdmittanceModel(model, h, config.admittance_params, enabled=config.admittance)
     env_block = FunctionTorque(model, fn=environment) if environment is not None else \
         make_environment(config.environment, model, config.environment_params)
     ref_block = FunctionReference(model, fn=reference) if reference is not None else \
         make_reference(config.reference, model, config.reference_params)
+    admittance = make_admittance(config.admittance_model, model, h, config.admittance_params,
+                                 enabled=config.admittance,
+                                 frame=getattr(ref_block, "frame", ""))
+    wrench = None
+    if isinstance(admittance, TaskSpaceAdmittance):
+        wrench = WrenchEstimator(model, admittance.frame, admittance.rows)
+    elif getattr(env_block, "frame", None):
+        wrench = WrenchEstimator(model, getattr(env_block, "frame"))
     q0 = np.array(config.q0) if config.q0 else None
     if q0 is None:
         q_start = ref_block.sample(np.zeros(1))[0][0]
@@ -357,7 +390,8 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
                      control_period=h, plant_step=config.plant_step,
                      integrator=config.integrator, record_every=config.record_every, q0=q0,
                      dq0=dq0, torque_limit=limit, noise_q=config.noise_q,
-                     noise_dq=config.noise_dq, seed=config.seed, metadata=metadata)
+                     noise_dq=config.noise_dq, seed=config.seed, metadata=metadata,
+                     wrench=wrench)
 
 
 def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,

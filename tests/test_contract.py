@@ -16,7 +16,12 @@ import numpy as np
 import pytest
 
 from arbitrary_time.config import SimulationConfig
-from arbitrary_time.controllers import CONTROLLERS, AdmittanceModel, AdmittanceParams
+from arbitrary_time.controllers import (
+    ADMITTANCE_MODELS,
+    CONTROLLERS,
+    AdmittanceModel,
+    make_admittance,
+)
 from arbitrary_time.environments import ENVIRONMENTS
 from arbitrary_time.exceptions import ConfigError, ParameterError
 from arbitrary_time.observers import OBSERVERS, RATE_SOURCES
@@ -37,7 +42,8 @@ ENVIRONMENT_CASES = [(name, {**ENVIRONMENTS[name].contract_params, **params})
 REFERENCE_NAMES = list(REFERENCES)
 
 # Numeric parameters allowed any finite value: signed positions, directions and torques.
-SIGNED = {"qe", "point", "normal", "offset", "torque", "phase", "center"}
+SIGNED = {"qe", "point", "normal", "offset", "torque", "phase", "center", "force", "posture",
+          "points", "end", "toward"}
 
 
 def test_cases_cover_the_registries():
@@ -71,6 +77,14 @@ def user_function(kind, model):
                       -0.1 * w ** 2 * np.sin(w * t))
 
 
+def write_pose_csv(path, duration=0.1):
+    """A 1 cm line of tool positions, absolute (21 knots over ``duration``)."""
+    t = np.linspace(0.0, duration, 21)
+    rows = ["t,x,y,z"] + [f"{float(ti)!r},{0.3 + 0.1 * float(ti)!r},0.0,0.5" for ti in t]
+    path.write_text("\n".join(rows) + "\n")
+    return str(path)
+
+
 def check_run(sim, r):
     """Shapes of every recorded signal and finiteness of every array."""
     model = sim.model
@@ -83,7 +97,8 @@ def check_run(sim, r):
     shapes = {"t": (n,), "q": (n, nq), "dq": (n, nv), "q_d": (n, nq), "dq_d": (n, nv),
               "q_r": (n, nq), "dq_r": (n, nv), "tau": (n, nv), "tau_ext": (n, nv),
               "tau_ext_hat": (n, nv), "e1": (n, nv)}
-    for block in (sim.observer, sim.controller, sim.admittance, sim.environment):
+    blocks = (sim.observer, sim.controller, sim.admittance, sim.environment)
+    for block in blocks + ((sim.wrench,) if sim.wrench is not None else ()):
         for name in block.signals.recorded:
             s = block.signals.slices[name]
             shapes.setdefault(name, (n, s.stop - s.start))
@@ -153,12 +168,14 @@ def test_environment_closed_loop(request, robot, name, params):
 @pytest.mark.parametrize("name", REFERENCE_NAMES)
 def test_reference_closed_loop(request, tmp_path, robot, name):
     model = request.getfixturevalue(robot)
-    params = {"path": write_csv(tmp_path / "ref.csv", model)} if name == "csv" else {}
+    params = {"path": write_csv(tmp_path / "ref.csv", model)} if name == "csv" else \
+        {"path": write_pose_csv(tmp_path / "poses.csv")} if name == "pose_csv" else {}
     if name == "paper" and model.nv != 2:
         with pytest.raises(ConfigError, match="2-joint"):
             run_short(model, reference=name, reference_params=params)
         return
-    sim, r = run_short(model, reference=name, reference_params=params)
+    task = {"admittance_model": "task"} if REFERENCES[name].task_space else {}
+    sim, r = run_short(model, reference=name, reference_params=params, **task)
     check_run(sim, r)
     q, dq, ddq = sim.reference.sample(np.linspace(0, DURATION, 7))
     assert q.shape == (7, model.nq) and dq.shape == (7, model.nv) and ddq.shape == (7, model.nv)
@@ -180,12 +197,14 @@ def _blocks(model, tmp_path):
     for name, cls in REFERENCES.items():
         if name == "paper" and model.nv != 2:
             continue
-        base = {"path": csv_path} if name == "csv" else {}
+        base = {"path": csv_path} if name == "csv" else \
+            {"path": write_pose_csv(tmp_path / "poses.csv")} if name == "pose_csv" else {}
         fn = {"fn": user_function("reference", model)} if name == "function" else {}
         out.append(("reference", name, cls.Params,
                     lambda p, c=cls, b=base, f=fn: c(model, {**b, **(p or {})}, **f)))
-    out.append(("admittance", "admittance", AdmittanceParams,
-                lambda p: AdmittanceModel(model, H, p)))
+    for name, cls in ADMITTANCE_MODELS.items():
+        out.append(("admittance", name, cls.Params,
+                    lambda p, n=name: make_admittance(n, model, H, p)))
     return out
 
 
@@ -219,7 +238,7 @@ def test_repr_names_every_parameter(request, tmp_path, robot):
 def test_every_numeric_parameter_declares_a_range():
     """Only signed quantities (positions, directions, torques) may take any finite value."""
     classes = [c.Params for reg in (OBSERVERS, CONTROLLERS, ENVIRONMENTS, REFERENCES)
-               for c in reg.values()] + [AdmittanceParams]
+               for c in reg.values()] + [c.Params for c in ADMITTANCE_MODELS.values()]
     for params_cls in classes:
         for f in dataclasses.fields(params_cls):
             numeric = isinstance(f.default, (int, float, tuple)) and not isinstance(f.default,

@@ -1,4 +1,4 @@
-"""Tracking controllers and the admittance model, registered by name."""
+"""Tracking controllers and the admittance models, registered by name."""
 
 from __future__ import annotations
 
@@ -15,10 +15,24 @@ from .baselines import (
     PredefinedTimeSMC,
     PredefinedTimeSMCParams,
 )
+from .task_admittance import TaskAdmittanceParams, TaskSpaceAdmittance
 
 CONTROLLERS: dict[str, type[Controller]] = {
     c.name: c for c in (ArbitraryTimeSMC, PredefinedTimeSMC, ComputedTorquePD)
 }
+
+
+ADMITTANCE_MODELS: dict[str, type] = {c.name: c for c in (AdmittanceModel, TaskSpaceAdmittance)}
+
+
+def make_admittance(name: str, model: RobotModel, control_period: float,
+                    params: Mapping[str, Any] | None = None, enabled: bool = True,
+                    frame: str = ""):
+    """Build a registered admittance model ("joint": Eq. 2, the default; "task": task space)."""
+    cls = lookup(ADMITTANCE_MODELS, name, "admittance model")
+    if cls is TaskSpaceAdmittance:
+        return cls(model, control_period, params, enabled=enabled, frame=frame)
+    return cls(model, control_period, params, enabled=enabled)
 
 
 def make_controller(name: str, model: RobotModel, control_period: float,
@@ -27,6 +41,7 @@ def make_controller(name: str, model: RobotModel, control_period: float,
     return lookup(CONTROLLERS, name, "controller")(model, control_period, params)
 
 
-__all__ = ["CONTROLLERS", "AdmittanceModel", "AdmittanceParams", "ArbitraryTimeSMC",
-           "ArbitraryTimeSMCParams", "ComputedTorquePD", "ComputedTorquePDParams", "Controller",
-           "PredefinedTimeSMC", "PredefinedTimeSMCParams", "make_controller"]
+__all__ = ["ADMITTANCE_MODELS", "CONTROLLERS", "AdmittanceModel", "AdmittanceParams",
+           "ArbitraryTimeSMC", "ArbitraryTimeSMCParams", "ComputedTorquePD",
+           "ComputedTorquePDParams", "Controller", "PredefinedTimeSMC", "PredefinedTimeSMCParams",
+           "TaskAdmittanceParams", "TaskSpaceAdmittance", "make_admittance", "make_controller"]

@@ -53,8 +53,9 @@ class AdmittanceModel(PeriodicBlock):
         signals: z, ż and the outputs q_r (nq), dq_r, ddq_r (nv).
     """
 
-    name = "admittance"
-    description = "admittance model of Eq. (2) driven by the force estimate"
+    name = "joint"
+    description = "joint-space admittance of Eq. (2) driven by the force estimate (default)"
+    task_space = False
     Params = AdmittanceParams
     LAYOUT = LAYOUT
 
