@@ -214,3 +214,29 @@ def test_switch_windows_follow_contact_changes():
     assert switch_times(result) == pytest.approx([0.05])
     mask = switch_mask(result, window=0.0105)
     assert not mask[:50].any() and mask[50:60].all() and not mask[61:].any()
+
+
+def test_contact_switches_follow_the_contact_force():
+    """With a recorded contact force, a joint torque J^T f crossing zero is not a switch."""
+    t = np.arange(0.0, 0.1, 0.001)
+    f_ext = np.zeros((t.size, 3))
+    f_ext[30:70, 2] = 5.0  # touch at 0.03 s, lift off at 0.07 s
+    tau_ext = np.zeros((t.size, 2))
+    tau_ext[30:70, 0] = np.sin(np.arange(40))  # crosses zero while in contact
+    result = SimulationResult({"t": t, "tau_ext": tau_ext, "f_ext": f_ext}, {})
+    assert switch_times(result) == pytest.approx([0.03, 0.07])
+
+
+def test_contact_tasks_are_judged(paper, claims):
+    """press_slide_release on panda and ur5: judged by the same claims as every run plus
+    the force target and the torque limits; penetration stays within a few millimetres."""
+    _, metrics, _ = paper
+    for robot in ("panda", "ur5"):
+        name = f"{robot}_press_slide_release"
+        for what in ("e1", "force_error", "s_ec", "contact_force", "torque"):
+            assert isinstance(claims[f"{name}.{what}"]["pass"], bool)
+        row = next(r for r in metrics["contact"] if r["run"] == name)
+        assert row["status"] == "completed"
+        assert 0.0 < row["max_penetration_m"] < 5e-3
+        assert len(row["switch_times_s"]) == 2  # touch and lift-off
+    assert "fig_contact" in metrics["figures"]

@@ -19,6 +19,7 @@ from ..model import load_robot
 from ..references import REFERENCES
 from ..robots import ROBOTS
 from . import claims as C
+from .contact import contact_metrics
 from .experiments import (
     FAST_T_EC,
     RHO_VALUES,
@@ -282,7 +283,8 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
     base = outputs["base"]
     sweep, sweep_claims = sweep_metrics(plan, outputs, q0s)
     robots, robot_claims = robot_metrics(outputs)
-    claims = figure_claims(outputs, scalar) + sweep_claims + robot_claims
+    contact, contact_claims = contact_metrics(outputs, plan)
+    claims = figure_claims(outputs, scalar) + sweep_claims + robot_claims + contact_claims
     runs = [run_summary(outputs[name], text) for name, text in TWOLINK_RUNS.items()]
     runs += [run_summary(outputs[rho_job_name(rho)], f"Fig. 4, ρ_ec = {fraction_label(rho)}")
              for rho in RHO_VALUES if rho_job_name(rho) in outputs]
@@ -315,6 +317,7 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
                                        scalar.items()}},
         "sweep": sweep,
         "robots": robots,
+        "contact": contact,
         "claims": claims,
         "passed": all(c["pass"] is not False for c in claims),
     }

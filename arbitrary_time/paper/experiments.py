@@ -35,8 +35,9 @@ MOMENTUM_GAIN = 50.0  # [1/s], classical observer for the comparison figure
 SMALL_OFFSET = 0.05  # [rad] panda joint-spring sensitivity run (default offset: the config's)
 ROBOT_RUNS: tuple[tuple[str, str, float | None], ...] = (
     ("panda", "joint_spring", None), ("panda", "joint_spring", SMALL_OFFSET),
-    ("panda", "contact", None), ("ur5", "joint_spring", None), ("ur5", "contact", None),
-)  # (robot, environment, initial offset [rad] or None for the config default)
+    ("ur5", "joint_spring", None),
+)  # (robot, environment, initial offset [rad] or None for the config default); the contact
+# tasks (task-space admittance) are in .contact
 POLL_INTERVAL = 0.5  # [s] between progress reports while runs are going
 SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat")
 
@@ -157,7 +158,7 @@ def sweep_job_name(index: int) -> str:
 
 
 def robot_jobs(plan: Plan) -> list[Job]:
-    """Panda and UR5 with the joint spring and with an end-effector plane contact."""
+    """Panda and UR5 with the joint spring (joint-space admittance, sinusoid reference)."""
     jobs = []
     for robot, env, offset in ROBOT_RUNS:
         params = {"sign": "paper"} if env == "joint_spring" else {}
@@ -177,10 +178,9 @@ def robot_job_name(robot: str, environment: str, offset: float | None = None) ->
 
 def all_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
     """Every simulation of the reproduction, the most expensive first (for load balance)."""
-    robots = robot_jobs(plan)
-    contact = [j for j in robots if j.config.environment == "contact"]
-    spring = [j for j in robots if j.config.environment != "contact"]
-    return contact + twolink_jobs(plan) + spring + sweep_jobs(plan, q0s)
+    from .contact import contact_jobs
+
+    return contact_jobs(plan) + twolink_jobs(plan) + robot_jobs(plan) + sweep_jobs(plan, q0s)
 
 
 class _StepCounter:

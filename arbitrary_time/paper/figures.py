@@ -44,8 +44,7 @@ STYLE = {
     "lines.linewidth": 1.3, "figure.titlesize": 12, "legend.framealpha": 0.85,
 }
 ROBOT_STYLES = {("joint_spring", True): ("tab:purple", "-"),
-                ("joint_spring", False): ("tab:olive", ":"),
-                ("contact", True): ("tab:green", "--")}  # (environment, default offset)
+                ("joint_spring", False): ("tab:olive", ":")}  # (environment, default offset)
 INSET_BOTTOM = {"lower": 0.16, "upper": 0.42}  # axes fraction of the inset's lower edge
 UNITS = {"e1": "rad", "s_ec": "rad/s", "force_error": "N m", "e_vir": "N m s"}
 TEX = {"e1": r"$\|e_1\|$", "s_ec": r"$\|s_{ec}\|$",
@@ -367,6 +366,50 @@ def fig_robots(outputs: Mapping[str, RunOutput], path: Path) -> Path:
     return _save(fig, path)
 
 
+def fig_contact(outputs: Mapping[str, RunOutput], path: Path) -> Path:
+    """press_slide_release on panda and ur5: contact force true vs estimated, penetration,
+    task-space errors."""
+    from ..scenarios import TARGET_FORCE
+    from .contact import CONTACT_RUNS, contact_job_name, normal_forces, penetration
+
+    fig, axes = plt.subplots(len(CONTACT_RUNS), 3, figsize=(14, 3.6 * len(CONTACT_RUNS) + 0.6),
+                             constrained_layout=True, squeeze=False)
+    _suptitle(fig, "Contact in task space: press 10 N on a 10 kN/m surface, slide 8 cm, lift",
+              "the paper's observer and controller; task-space admittance on "
+              r"$\hat F = (J^T)^+\hat\tau_{ext}$")
+    letters = iter("abcdefghijkl")
+    for row, (robot, scenario) in enumerate(CONTACT_RUNS):
+        run = outputs[contact_job_name(robot, scenario)].result()
+        t = run["t"]
+        f, f_hat = normal_forces(run)
+        ax = axes[row, 0]
+        ax.plot(t, f, color="tab:blue", label="true $f_n$")
+        ax.plot(t, f_hat, color="tab:red", ls="--", label=r"estimated $\hat F_n$")
+        ax.axhline(TARGET_FORCE, ls=":", color="0.35", lw=1.0, label="target")
+        ax.set(xlabel="time [s]", ylabel="normal force [N]")
+        ax.legend(loc="upper right")
+        _panel(ax, next(letters), f"{robot}: contact force")
+        ax = axes[row, 1]
+        ax.plot(t, 1e3 * penetration(run), color="tab:green", label="tool")
+        point = np.array(run.metadata["config"]["environment_params"]["point"])
+        ax.plot(t, 1e3 * (point[2] - run["x_d"][:, 2]), color="0.4", ls="--",
+                label="reference $x_d$")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set(xlabel="time [s]", ylabel="depth below the surface [mm]")
+        ax.legend(loc="upper right")
+        _panel(ax, next(letters), f"{robot}: penetration")
+        ax = axes[row, 2]
+        floor = 1e-9
+        _log_norm(ax, t, np.linalg.norm(run["x_tool"] - run["x_r"], axis=1), floor,
+                  color="tab:purple", label=r"tracking $\|x - x_r\|$")
+        _log_norm(ax, t, np.linalg.norm(run["x_r"] - run["x_d"], axis=1), floor,
+                  color="tab:orange", label=r"compliance $\|x_r - x_d\|$")
+        ax.set(xlabel="time [s]", ylabel="task-space error [m]")
+        ax.legend(loc="lower right")
+        _panel(ax, next(letters), f"{robot}: task-space errors")
+    return _save(fig, path)
+
+
 def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: Path) -> Path:
     """Initial-condition sweep: settling times against ‖s_ec(0)‖, and every ‖e1(t)‖."""
     rows = sweep["rows"]
@@ -421,6 +464,7 @@ def make_figures(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarRu
         "fig5": lambda p: fig5(scalar, base, pt, p),
         "fig_momentum_observer": lambda p: fig_momentum(base, mom, p),
         "fig_robots": lambda p: fig_robots(outputs, p),
+        "fig_contact": lambda p: fig_contact(outputs, p),
         "fig_sweep": lambda p: fig_sweep(outputs, sweep, p),
     }
     with plt.rc_context(STYLE):

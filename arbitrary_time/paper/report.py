@@ -26,7 +26,7 @@ def write_metrics(metrics: Mapping[str, Any], path: Path) -> Path:
 def write_report(metrics: Mapping[str, Any], path: Path) -> Path:
     """Render the Markdown report of ``metrics`` into ``path``."""
     sections = (_header, _conventions, _claims, _failures, _parameters, _runs, _sweep,
-                _robots, _scalar, _figures)
+                _robots, _contact, _scalar, _figures)
     text = "\n".join(line for section in sections for line in section(metrics))
     atomic_write(path, text + "\n")
     return path
@@ -158,6 +158,9 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
     if kind == "effort":
         return ("—", f"peak ‖u‖∞: ours {c['ours']:.3g}, [13] {c['other']:.3g} "
                 f"(differ by {c['spread']:.0%})", f"within ±{c['tolerance']:.0%}")
+    if kind == "tolerance":
+        return ("—", f"{c['detail']} = {_g(c['measured'], c['unit'])}",
+                f"≤ {_g(c['allowed'], c['unit'])}")
     if kind == "flattening":
         return ("—", f"peak lowered by {c['measured']:.2%}",
                 f"{c['predicted']:.2%} ± {c['tolerance']:.0%}")
@@ -285,13 +288,48 @@ def _robots(m: Mapping[str, Any]) -> list[str]:
                          f"{out[worst]:.3g} rad.")
     return ["## Beyond the 2-link arm: panda and ur5", "",
             "Same observer and controller with their default (paper) parameters, reference "
-            "`sinusoid` (defaults), q(0) = q_d(0) + initial offset on every joint; the "
-            "contact plane passes through the end effector at the home posture. The claims "
-            "are in the tables headed by robot and environment above.", ""] + \
+            "`sinusoid` (defaults), q(0) = q_d(0) + initial offset on every joint, the "
+            "paper's joint spring. The claims are in the tables headed by robot and "
+            "environment above.", ""] + \
         _table(("run", "status", "initial offset", "peak ‖τ‖∞", "peak ‖τ_ext‖∞",
                 "‖τ_ext(0)‖", "‖f_ext(0)‖", "max force error after T_o2",
                 "max |q − q_d| (joint)", "contact switches", "joints out of range", "wall"),
                rows) + notes + ([""] if notes else [])
+
+
+def _contact(m: Mapping[str, Any]) -> list[str]:
+    rows = []
+    for r in m.get("contact", []):
+        window = r["force_in_window_N"]
+        force = "—" if window is None else \
+            f"{window[0]:.4f} ({window[1]:.4f} … {window[2]:.4f})"
+        recovery = ", ".join("> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
+                             for x in r["force_error_recovery_s"])
+        rows.append((f"`{r['run']}`", r["status"], f"{1e3 * r['max_penetration_m']:.2f} mm",
+                     f"{1e3 * r['max_reference_depth_m']:.2f} mm", force,
+                     _g(r["max_wrench_error_N"], "N"), _g(r["max_wrench_error_in_windows_N"], "N"),
+                     ", ".join(f"{x:.3f}" for x in r["switch_times_s"]), recovery,
+                     f"{1e3 * r['max_tracking_error_m']:.3g} mm",
+                     f"{1e3 * r['max_compliance_m']:.3g} mm", _g(r["peak_alpha_o"]),
+                     _g(r["peak_torque"], "N m")))
+    if not rows:
+        return []
+    return ["## Contact tasks in task space: panda and ur5", "",
+            "`press_slide_release` (see `arbitrary_time.scenarios`): start at rest 2 cm above a "
+            "10 kN/m, 100 N s/m surface, approach at about 2 cm/s, press 10 N, slide 8 cm, "
+            "lift off. The paper's observer and controller are unchanged; the task-space "
+            "admittance shapes q_r from the in-loop wrench estimate F̂ = (Jᵀ)⁺ τ̂ext, and the "
+            "reference is placed F*(1/K_d + 1/k_e) below the surface so that the admittance "
+            "alone regulates the force. The claims are in the tables headed by robot and "
+            "scenario above. These runs replace the earlier joint-sinusoid runs into a "
+            "1000 N/m plane, which drove panda's tool 25 cm into the plane (255 N) after the "
+            "bounds and started ur5's 1.1 m inside it (1.1 kN, αo up to 1.5e3): their failures "
+            "came from the task, not from the estimate.", ""] + \
+        _table(("run", "status", "max penetration", "deepest reference", "f_n while judged "
+                "[N] mean (min … max)", "max ‖F̂ − f‖ outside switch windows (after T_o2)",
+                "max ‖F̂ − f‖ inside windows", "contact switches [s]",
+                "force error back in band after", "max ‖x − x_r‖", "max ‖x_r − x_d‖",
+                "peak αo", "peak ‖τ‖∞"), rows) + [""]
 
 
 def _scalar(m: Mapping[str, Any]) -> list[str]:

@@ -1,0 +1,155 @@
+"""Contact tasks of the reproduction: press_slide_release on panda and ur5, in task space.
+
+The paper's observer and sliding-mode controller run unchanged; the reference is shaped by the
+task-space admittance on the in-loop wrench estimate (see :mod:`arbitrary_time.scenarios`).
+Each run is judged by the same settling claims as every other run (e1, force error outside
+the contact-switch windows, s_ec against its Lemma-1 bound from t = 0) and by two physical
+ones: the contact force held at its target within ``FORCE_TOLERANCE`` while pressing and
+sliding, and every joint torque within the URDF effort limit (no blow-up).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import metrics
+from ..model import load_robot
+from ..scenarios import (
+    FORCE_TOLERANCE,
+    PRESS_PHASES,
+    TARGET_FORCE,
+    scenario_config,
+)
+from . import claims as C
+from .experiments import Job, Plan, RunOutput
+
+CONTACT_RUNS = (("panda", "press_slide_release"), ("ur5", "press_slide_release"))
+QUICK_PACE = 0.5  # the quick reproduction runs the same task twice as fast
+
+
+def pace(plan: Plan) -> float:
+    """Time scale of the contact tasks in this plan."""
+    return QUICK_PACE if plan.quick else 1.0
+
+
+def contact_job_name(robot: str, scenario: str) -> str:
+    """Name of the run of ``scenario`` on ``robot``."""
+    return f"{robot}_{scenario}"
+
+
+def contact_jobs(plan: Plan) -> list[Job]:
+    """The contact tasks on panda and ur5."""
+    return [Job(contact_job_name(robot, name), scenario_config(name, robot, pace(plan)))
+            for robot, name in CONTACT_RUNS]
+
+
+def _plane(result) -> tuple[np.ndarray, np.ndarray]:
+    env = result.metadata["config"]["environment_params"]
+    n = np.array(env["normal"], dtype=float)
+    return np.array(env["point"], dtype=float), n / np.linalg.norm(n)
+
+
+def penetration(result) -> np.ndarray:
+    """Depth of the tool below the surface, (N,) [m] (negative: above it)."""
+    point, n = _plane(result)
+    return (point - result["x_tool"]) @ n
+
+
+def normal_forces(result) -> tuple[np.ndarray, np.ndarray]:
+    """True and estimated force along the surface normal, (N,) each [N]."""
+    _, n = _plane(result)
+    return result["f_ext"] @ n, result["f_hat"][:, :3] @ n
+
+
+def judged_window(result, plan_pace: float) -> np.ndarray:
+    """Samples where the contact force is held to its target."""
+    a, b = PRESS_PHASES.scaled(plan_pace).judged_window()
+    t = result["t"]
+    return (t >= a) & (t <= b)
+
+
+def recovery_times(result) -> list[float | None]:
+    """Per contact switch: time until the force error is back in its band for good [s]
+    (None: not within 0.4 s)."""
+    t = result["t"]
+    band = metrics.BANDS["force_error"][0]
+    err = metrics.error_norm(result, "force_error")
+    out: list[float | None] = []
+    for s in metrics.switch_times(result):
+        k = int(np.searchsorted(t, s))
+        seg = err[k:k + int(np.searchsorted(t, s + 0.4)) - k]
+        above = np.nonzero(seg >= band)[0]
+        if above.size == 0:
+            out.append(0.0)
+        elif above[-1] + 1 < seg.size:
+            out.append(float(t[k + above[-1] + 1] - s))
+        else:
+            out.append(None)
+    return out
+
+
+def tolerance_claim(claim_id: str, section: str, text: str, measured: float | None,
+                    allowed: float, unit: str, detail: str) -> dict[str, Any]:
+    """A claim that a measured maximum stays within ``allowed``."""
+    return {"id": claim_id, "section": section, "text": text, "kind": "tolerance",
+            "measured": measured, "allowed": allowed, "unit": unit, "detail": detail,
+            "pass": bool(measured is not None and measured <= allowed)}
+
+
+def contact_metrics(outputs: Mapping[str, RunOutput], plan: Plan
+                    ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Rows of physical diagnostics and the claims of every contact task."""
+    rows, out = [], []
+    for robot, scenario in CONTACT_RUNS:
+        name = contact_job_name(robot, scenario)
+        result = outputs[name].result()
+        section = f"{robot} / {scenario} (task-space admittance)"
+        for quantity, text in (("e1", "e1 within T_ec1 + T_ec2"),
+                               ("force_error", "force estimate within T_o2"),
+                               ("s_ec", "s_ec within its Lemma-1 bound")):
+            out.append(C.settling_claim(f"{name}.{quantity}", section, text, name, result,
+                                        quantity))
+        f, f_hat = normal_forces(result)
+        win = judged_window(result, pace(plan))
+        dev = float(np.max(np.abs(f[win] - TARGET_FORCE))) if win.any() else None
+        a, b = PRESS_PHASES.scaled(pace(plan)).judged_window()
+        out.append(tolerance_claim(
+            f"{name}.contact_force", section,
+            f"contact force at its {TARGET_FORCE:g} N target while pressing and sliding",
+            dev, FORCE_TOLERANCE * TARGET_FORCE, "N", f"max |f_n − F*| over [{a:g}, {b:g}] s"))
+        limit = load_robot(robot).effort_limit
+        ratio = float(np.max(np.abs(result["tau"]).max(axis=0) / limit))
+        out.append(tolerance_claim(
+            f"{name}.torque", section, "every joint torque within its URDF effort limit",
+            ratio, 1.0, "", "max over joints of peak |τ_i| / limit_i"))
+        rows.append(contact_row(name, result, win, f, f_hat))
+    return rows, out
+
+
+def contact_row(name: str, result, win: np.ndarray, f: np.ndarray,
+                f_hat: np.ndarray) -> dict[str, Any]:
+    """Physical diagnostics of one contact task."""
+    mask = metrics.switch_mask(result)
+    t = result["t"]
+    later = t >= metrics.bound_for(result, "force_error")[0]
+    tool_err = np.linalg.norm(result["f_hat"][:, :3] - result["f_ext"], axis=1)
+    point, n = _plane(result)
+    return {
+        "run": name, "status": result.status,
+        "max_penetration_m": float(penetration(result).max()),
+        "max_reference_depth_m": float(((point - result["x_d"]) @ n).max()),
+        "force_in_window_N": ([float(f[win].mean()), float(f[win].min()), float(f[win].max())]
+                              if win.any() else None),
+        "max_wrench_error_N": float(tool_err[later & ~mask].max()),
+        "max_wrench_error_in_windows_N": (float(tool_err[mask].max()) if mask.any()
+                                          else None),
+        "switch_times_s": [float(s) for s in metrics.switch_times(result)],
+        "force_error_recovery_s": recovery_times(result),
+        "max_tracking_error_m": float(np.linalg.norm(result["x_tool"] - result["x_r"],
+                                                     axis=1).max()),
+        "max_compliance_m": float(np.linalg.norm(result["x_r"] - result["x_d"], axis=1).max()),
+        "peak_alpha_o": float(result["alpha_o"].max()),
+        "peak_torque": float(np.abs(result["tau"]).max()),
+    }
