@@ -217,7 +217,8 @@ class TaskReference(Reference):
 
 def min_jerk(t: np.ndarray, t0: float, duration: float) -> tuple[np.ndarray, ...]:
     r"""Rest-to-rest time law :math:`s = 10u^3 - 15u^4 + 6u^5`, :math:`u = (t - t_0)/T` clipped
-    to [0, 1]: s, ṡ [1/s], s̈ [1/s²] (C² at both ends)."""
+    to [0, 1]: s, ṡ [1/s], s̈ [1/s²] (C² at both ends).
+    """
     u = np.clip((t - t0) / duration, 0.0, 1.0)
     inside = (t > t0) & (t < t0 + duration)
     s = u ** 3 * (10 - 15 * u + 6 * u ** 2)
@@ -257,7 +258,8 @@ class WaypointParams(TaskReferenceParams):
 
 class CartesianWaypoints(TaskReference):
     r"""Piecewise :math:`x_d = p_{i-1} + (p_i - p_{i-1})\,s(t)` with the min-jerk s between
-    arrival times; before the first time x_d = p_0, after the last x_d = p_last."""
+    arrival times; before the first time x_d = p_0, after the last x_d = p_last.
+    """
 
     name = "waypoints"
     description = "task space: minimum-jerk segments through waypoints (arrival times)"
@@ -324,7 +326,8 @@ class CircleParams(TaskReferenceParams):
 
 class CartesianCircle(TaskReference):
     r""":math:`x_d = c + r(-\cos\omega t\,u + \sin\omega t\,v)`, c = origin + r u, v = n × u:
-    the circle starts at the start position (its velocity there is rω along −v... +v)."""
+    the circle starts at the start position, moving at rω along v.
+    """
 
     name = "circle"
     description = "task space: a circle in a plane through the start position"

@@ -1,11 +1,11 @@
-"""Named contact tasks in task space, built for any registered arm (``atc-sim run --scenario``).
+r"""Named contact tasks in task space, built for any registered arm (``atc-sim run --scenario``).
 
 ``press_slide_release``: the tool starts at rest 2 cm above a horizontal surface (10 kN/m,
 100 N s/m: a stiff rubber pad or a compliant fixture), approaches it at about 2 cm/s, presses
 with a target force, slides 8 cm along it, holds, and lifts off. Force regulation is by the
 task-space admittance alone: the reference is placed :math:`d = F^*(1/K_d + 1/k_e)` below the
-surface, so at rest :math:`K_d (x_r - x_d) = \\hat F = k_e\\,\\delta = F^*` with a
-penetration :math:`\\delta = F^*/k_e` = 1 mm (the reference asks for 4.3 mm).
+surface, so at rest :math:`K_d (x_r - x_d) = \hat F = k_e\,\delta = F^*` with a
+penetration :math:`\delta = F^*/k_e` = 1 mm (the reference asks for 4.3 mm).
 
 ``push``: the tool holds a set-point; a person pushes it with 10 N horizontally (raised-cosine
 ramps of 0.3 s, held 1.5 s); the arm yields :math:`F/K_d` = 2 cm and returns.

@@ -26,7 +26,13 @@ from numba import njit
 
 from . import __version__
 from .config import SimulationConfig
-from .controllers import AdmittanceModel, Controller, make_admittance, make_controller
+from .controllers import (
+    AdmittanceModel,
+    Controller,
+    TaskSpaceAdmittance,
+    make_admittance,
+    make_controller,
+)
 from .environments import Environment, make_environment
 from .exceptions import (
     EXIT_INTERRUPTED,
@@ -91,7 +97,8 @@ class Simulator:
     """A configured closed loop; :meth:`run` returns a :class:`SimulationResult`."""
 
     def __init__(self, model: RobotModel, *, observer: Observer, controller: Controller,
-                 admittance: AdmittanceModel, environment: Environment, reference: Reference,
+                 admittance: AdmittanceModel | TaskSpaceAdmittance, environment: Environment,
+                 reference: Reference,
                  duration: float, control_period: float, plant_step: float | None = None,
                  integrator: str = "rk4", record_every: int = 0,
                  q0: np.ndarray | None = None, dq0: np.ndarray | None = None,
@@ -204,7 +211,7 @@ class Simulator:
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
         obs_step, ctrl_step, env_torque = obs.step, ctrl.step, env.torque
         task = self.task_space
-        adm_step = adm.step_task if task else adm.step
+        adm_step: Any = getattr(adm, "step_task" if task else "step")
         wrench_step = self.wrench.step if self.wrench is not None else None
         f_hat = self.wrench.f_hat if self.wrench is not None else None
         plant_single, dt = plant.single_step, plant.dt
@@ -233,7 +240,8 @@ class Simulator:
                     chunk = np.arange(k, min(k + REFERENCE_CHUNK, self.n_steps)) * h
                     q_d, dq_d, ddq_d = self.reference.sample(chunk)
                     if task:
-                        x_d, dx_d, ddx_d = self.reference.task_coordinates(chunk)
+                        x_d, dx_d, ddx_d = self.reference.task_coordinates(  # type: ignore
+                            chunk)
                 if wrench_step is not None:
                     wrench_step(q_meas, tau_ext_hat)
                 if task:

@@ -33,7 +33,8 @@ DLS_LAMBDA_MAX = 0.05  # [m/rad] damping at a singularity
 def dls_damping(A: np.ndarray, epsilon: float = DLS_EPSILON,
                 lambda_max: float = DLS_LAMBDA_MAX) -> float:
     """λ² of the variable-damping rule above, from :math:`A = J J^T` (σ_min² = its smallest
-    eigenvalue; a J with fewer columns than rows is singular, σ_min = 0)."""
+    eigenvalue; a J with fewer columns than rows is singular, σ_min = 0).
+    """
     sigma_min2 = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
     if sigma_min2 >= epsilon ** 2:
         return 0.0
@@ -76,7 +77,8 @@ def wrench_from_torque(J: np.ndarray, tau: np.ndarray, epsilon: float = DLS_EPSI
 def frame_jacobian(model: RobotModel, data: pin.Data, q: np.ndarray, frame_id: int,
                    rows: int) -> np.ndarray:
     """The frame's Jacobian in world axes, first ``rows`` rows (3: linear, 6: linear+angular);
-    also leaves ``data.oMf[frame_id]`` at q."""
+    also leaves ``data.oMf[frame_id]`` at q.
+    """
     J = pin.computeFrameJacobian(model.model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
     pin.updateFramePlacement(model.model, data, frame_id)
     return J[:rows]

@@ -229,7 +229,8 @@ def test_contact_switches_follow_the_contact_force():
 
 def test_contact_tasks_are_judged(paper, claims):
     """press_slide_release on panda and ur5: judged by the same claims as every run plus
-    the force target and the torque limits; penetration stays within a few millimetres."""
+    the force target and the torque limits; penetration stays within a few millimetres.
+    """
     _, metrics, _ = paper
     for robot in ("panda", "ur5"):
         name = f"{robot}_press_slide_release"

@@ -59,7 +59,8 @@ def test_wrench_of_a_static_push_is_the_applied_wrench(panda, rows):
 
 def test_compiled_damped_inverse_matches_numpy_and_damps_singularities(twolink, panda):
     """The compiled J^# equals the numpy twin to 1e-12, also where it is damped (the stretched
-    2-link arm, σ_min = 0: λ² = λ_max²), and stays bounded there."""
+    2-link arm, σ_min = 0: λ² = λ_max²), and stays bounded there.
+    """
     for model, q in ((panda, panda.home()), (twolink, np.zeros(2))):
         J = np.ascontiguousarray(jacobian(model, q, 3))
         out = np.zeros((model.nv, 3))
@@ -112,7 +113,8 @@ def tool_positions(model, qs):
 def test_no_force_tracks_x_d(panda):
     """F̂ = 0: x_r = x_d exactly and x(q_r) follows a 6 cm line to 1e-5 m: the task error obeys
     ë + K_v ė + K_p e = 0 from e(0) = 0 in continuous time; what remains is the O(h) lag of the
-    explicit Euler step of q_r (1.6e-6 m measured at h = 1e-4 s, peak speed 0.19 m/s)."""
+    explicit Euler step of q_r (1.6e-6 m measured at h = 1e-4 s, peak speed 0.19 m/s).
+    """
     ref = make_reference("line", panda, {"end": [0.05, -0.03, 0.02], "t0": 0.1,
                                          "move_time": 0.6})
     _, out = run_block(panda, ref, lambda t: np.zeros(3), 0.8)
@@ -134,7 +136,8 @@ def test_joint_references_are_consistent_and_reproduce_x_r(panda):
     J(q_r) q̇_r reproduces ẋ_r to 1e-4 m/s (0.1 % of the speed; 2e-5 measured, the
     O(h) Euler forcing of the task-error dynamics) once the CLIK has absorbed the start (ẋ_r(0) = 0
     while the circle starts at 0.13 m/s); the forward difference of x(q_r) agrees with ẋ_r to
-    its truncation error, h max|ẍ_r|."""
+    its truncation error, h max|ẍ_r|.
+    """
     ref = make_reference("circle", panda, {"radius": 0.04, "frequency": 0.5})
     force = lambda t: np.array([5.0 * np.sin(3 * t), 2.0, -3.0 * np.cos(2 * t)])  # noqa: E731
     adm, out = run_block(panda, ref, force, 0.6, {"Kd": [600.0]})
@@ -153,7 +156,8 @@ def test_joint_references_are_consistent_and_reproduce_x_r(panda):
 # --- closed loop ---------------------------------------------------------------------------------
 def test_closed_loop_push_yields_f_over_kd(panda):
     """Panda, the paper's observer and SMC unchanged: a held 5 N push moves the tool by
-    F / K_d = 1 cm (within 2 %: the observer's chatter and tracking error) in 1.5 s."""
+    F / K_d = 1 cm (within 2 %: the observer's chatter and tracking error) in 1.5 s.
+    """
     cfg = SimulationConfig(robot="panda", duration=1.5, initial_offset=0.0,
                            reference="cartesian_setpoint", admittance_model="task",
                            admittance_params={"Md": [2.0], "Dd": [60.0], "Kd": [500.0]},

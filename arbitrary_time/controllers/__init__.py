@@ -22,12 +22,13 @@ CONTROLLERS: dict[str, type[Controller]] = {
 }
 
 
-ADMITTANCE_MODELS: dict[str, type] = {c.name: c for c in (AdmittanceModel, TaskSpaceAdmittance)}
+ADMITTANCE_MODELS: dict[str, type[AdmittanceModel] | type[TaskSpaceAdmittance]] = {
+    c.name: c for c in (AdmittanceModel, TaskSpaceAdmittance)}
 
 
 def make_admittance(name: str, model: RobotModel, control_period: float,
                     params: Mapping[str, Any] | None = None, enabled: bool = True,
-                    frame: str = ""):
+                    frame: str = "") -> AdmittanceModel | TaskSpaceAdmittance:
     """Build a registered admittance model ("joint": Eq. 2, the default; "task": task space)."""
     cls = lookup(ADMITTANCE_MODELS, name, "admittance model")
     if cls is TaskSpaceAdmittance:

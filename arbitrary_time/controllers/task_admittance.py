@@ -31,13 +31,11 @@ consistent by construction, and the task error obeys
 
 from __future__ import annotations
 
-from typing import Any, Mapping
-
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..block import PeriodicBlock
+from ..block import ParamsInput, PeriodicBlock
 from ..exceptions import ParameterError
 from ..model import RobotModel
 from ..parameters import Params, param
@@ -48,14 +46,16 @@ from ..wrench import dls_inverse_into
 @njit(cache=True)
 def task_acceleration(J, Jp, dq, v_r, a_r, e, jdq, posture, kp, kv, out) -> None:
     r"""(T2): :math:`\ddot q_r = J^\# (a_r + K_v(v_r - J\dot q) + K_p e - \dot J\dot q)
-    + (I - J^\# J)\,posture` into ``out`` (J^# given)."""
+    + (I - J^\# J)\,posture` into ``out`` (J^# given).
+    """
     task = a_r + kv * (v_r - J @ dq) + kp * e - jdq
     out[:] = Jp @ task + posture - Jp @ (J @ posture)
 
 
 class TaskAdmittanceParams(Params):
     """Desired Cartesian inertia, damping, stiffness (diagonal, world axes) and the kinematic
-    gains that map x_r to joint references."""
+    gains that map x_r to joint references.
+    """
 
     owner = "admittance.task"
     orientation: bool = param(False, doc="also make the orientation compliant (6-D wrench)")
@@ -97,10 +97,9 @@ class TaskSpaceAdmittance(PeriodicBlock):
     task_space = True
 
     def __init__(self, model: RobotModel, control_period: float,
-                 params: Params | Mapping[str, Any] | None = None, enabled: bool = True,
-                 frame: str = "") -> None:
+                 params: ParamsInput = None, enabled: bool = True, frame: str = "") -> None:
         super().__init__(model, control_period, params)
-        prm: TaskAdmittanceParams = self.params  # type: ignore[assignment]
+        prm: TaskAdmittanceParams = self.params
         self.enabled = enabled
         self.frame = frame or model.default_ee_frame()
         self.frame_id = model.frame_id(self.frame)
@@ -136,7 +135,8 @@ class TaskSpaceAdmittance(PeriodicBlock):
     def kinematics(self, q: np.ndarray, dq: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         r"""Frame position (3), rotation (3×3), Jacobian (rows × nv) and :math:`\dot J\dot q`
-        (rows) at (q, q̇), world axes."""
+        (rows) at (q, q̇), world axes.
+        """
         m, d, fid = self.model.model, self._data, self.frame_id
         pin.forwardKinematics(m, d, q, dq, self._zero_a)
         acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -151,7 +151,9 @@ class TaskSpaceAdmittance(PeriodicBlock):
 
         Args:
             q_posture: the null-space posture (nq,) (the task reference's, constant).
-            x_d, dx_d, ddx_d: desired frame position, velocity, acceleration (3,) [m, m/s, m/s²].
+            x_d: desired frame position (3,) [m].
+            dx_d: its velocity (3,) [m/s].
+            ddx_d: its acceleration (3,) [m/s²].
             f_hat: the estimated wrench on the tool (rows,) [N (, N m)].
         """
         s, prm, h, rows = self.signals, self.params, self.h, self.rows

@@ -72,7 +72,8 @@ def judged_window(result, plan_pace: float) -> np.ndarray:
 
 def recovery_times(result) -> list[float | None]:
     """Per contact switch: time until the force error is back in its band for good [s]
-    (None: not within 0.4 s)."""
+    (None: not within 0.4 s).
+    """
     t = result["t"]
     band = metrics.BANDS["force_error"][0]
     err = metrics.error_norm(result, "force_error")

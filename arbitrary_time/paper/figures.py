@@ -368,7 +368,8 @@ def fig_robots(outputs: Mapping[str, RunOutput], path: Path) -> Path:
 
 def fig_contact(outputs: Mapping[str, RunOutput], path: Path) -> Path:
     """press_slide_release on panda and ur5: contact force true vs estimated, penetration,
-    task-space errors."""
+    task-space errors.
+    """
     from ..scenarios import TARGET_FORCE
     from .contact import CONTACT_RUNS, contact_job_name, normal_forces, penetration
 
