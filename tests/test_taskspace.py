@@ -131,6 +131,22 @@ def test_static_force_displaces_by_f_over_kd(ur5):
     np.testing.assert_allclose(out["x_q"][-1] - out["x_d"][-1], F / kd, atol=1e-6)
 
 
+def test_orientation_yields_to_a_static_moment(panda):
+    """orientation = true: a constant F̂ = (F, m) settles the frame at x_d + F/K_d and rotated by
+    exp(m / K_rot) from its start orientation (1e-6; rotation vector in world axes)."""
+    F, m = np.array([3.0, 0.0, -2.0]), np.array([0.2, -0.1, 0.3])
+    params = {"orientation": True, "Kd": [800.0], "Dd": [90.0], "Kd_rot": [20.0],
+              "Dd_rot": [2.0], "Md_rot": [0.05]}
+    ref = make_reference("cartesian_setpoint", panda)
+    adm, out = run_block(panda, ref, lambda t: np.concatenate([F, m]), 1.5, params)
+    np.testing.assert_allclose(out["x_q"][-1] - out["x_d"][-1], F / 800.0, atol=1e-6)
+    data = panda.model.createData()
+    fid = panda.frame_id(panda.default_ee_frame())
+    pin.framesForwardKinematics(panda.model, data, out["q_r"][-1])
+    R_d = adm.signals["R_d"].reshape(3, 3)
+    np.testing.assert_allclose(pin.log3(data.oMf[fid].rotation @ R_d.T), m / 20.0, atol=1e-6)
+
+
 def test_joint_references_are_consistent_and_reproduce_x_r(panda):
     """Under a varying force along a circle: q̇_r is the Euler integral of q̈_r (1e-12);
     J(q_r) q̇_r reproduces ẋ_r to 1e-4 m/s (0.1 % of the speed; 2e-5 measured, the
