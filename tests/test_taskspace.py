@@ -133,7 +133,8 @@ def test_static_force_displaces_by_f_over_kd(ur5):
 
 def test_orientation_yields_to_a_static_moment(panda):
     """orientation = true: a constant F̂ = (F, m) settles the frame at x_d + F/K_d and rotated by
-    exp(m / K_rot) from its start orientation (1e-6; rotation vector in world axes)."""
+    exp(m / K_rot) from its start orientation (1e-6; rotation vector in world axes).
+    """
     F, m = np.array([3.0, 0.0, -2.0]), np.array([0.2, -0.1, 0.3])
     params = {"orientation": True, "Kd": [800.0], "Dd": [90.0], "Kd_rot": [20.0],
               "Dd_rot": [2.0], "Md_rot": [0.05]}
@@ -244,3 +245,26 @@ def load_robot_named(name):
     from arbitrary_time import load_robot
 
     return load_robot(name)
+
+
+# --- command line --------------------------------------------------------------------------------
+def test_cli_scenario_list_and_bad_names(tmp_path, capsys):
+    """--scenario builds the task for --robot (flags override it); list names the task model,
+    its parameters and the scenarios; an unknown scenario is a usage-level input error.
+    """
+    from arbitrary_time.cli import main
+    from arbitrary_time.config import load_config_file
+    from arbitrary_time.exceptions import EXIT_BAD_INPUT
+
+    out = tmp_path / "push"
+    assert main(["run", "--scenario", "push", "--robot", "ur5", "--duration", "0.02",
+                 "--out", str(out), "--quiet"]) == 0
+    cfg = load_config_file(out / "config.toml")
+    assert cfg.robot == "ur5" and cfg.admittance_model == "task" and cfg.duration == 0.02
+    assert cfg.environment_params["kind"] == "force"
+    assert main(["list", "--params"]) == 0
+    text = capsys.readouterr().out
+    for word in ("task ", "Kd_rot", "dls_lambda", "press_slide_release", "cartesian_setpoint"):
+        assert word in text, word
+    assert main(["run", "--scenario", "bogus", "--robot", "ur5"]) == EXIT_BAD_INPUT
+    assert "unknown scenario 'bogus'" in capsys.readouterr().err
