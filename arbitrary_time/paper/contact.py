@@ -91,6 +91,30 @@ def recovery_times(result) -> list[float | None]:
     return out
 
 
+def force_error_through_inertia(result, robot: str, horizon: float = 0.15
+                                ) -> tuple[float | None, float | None]:
+    r"""After the first touch: (peak ‖s_ec‖, peak ‖∫ M⁻¹(τ_ext − τ̂_ext) dt‖) over ``horizon``
+    [rad/s]. The controller cancels the dynamics with τ̂_ext, so the estimate's error enters
+    the joint accelerations as :math:`M^{-1}(\tau_{ext} - \hat\tau_{ext})`; the second number
+    is the velocity error that alone would cause.
+    """
+    import pinocchio as pin
+
+    switches = metrics.switch_times(result)
+    if switches.size == 0:
+        return None, None
+    t = result["t"]
+    k0, k1 = (int(np.searchsorted(t, x)) for x in (switches[0], switches[0] + horizon))
+    model = load_robot(robot)
+    data = model.model.createData()
+    err = result["tau_ext"][k0:k1] - result["tau_ext_hat"][k0:k1]
+    acc = np.array([np.linalg.solve(pin.crba(model.model, data, q), e)
+                    for q, e in zip(result["q"][k0:k1], err)])
+    dt = np.diff(t[k0:k1 + 1])[:, None]
+    drift = np.linalg.norm(np.cumsum(acc * dt, axis=0), axis=1)
+    return (float(np.linalg.norm(result["s_ec"][k0:k1], axis=1).max()), float(drift.max()))
+
+
 def tolerance_claim(claim_id: str, section: str, text: str, measured: float | None,
                     allowed: float, unit: str, detail: str) -> dict[str, Any]:
     """A claim that a measured maximum stays within ``allowed``."""
@@ -125,7 +149,10 @@ def contact_metrics(outputs: Mapping[str, RunOutput], plan: Plan
         out.append(tolerance_claim(
             f"{name}.torque", section, "every joint torque within its URDF effort limit",
             ratio, 1.0, "", "max over joints of peak |τ_i| / limit_i"))
-        rows.append(contact_row(name, result, win, f, f_hat))
+        row = contact_row(name, result, win, f, f_hat)
+        row["s_ec_peak_after_touch"], row["integral_minv_force_error"] = \
+            force_error_through_inertia(result, robot)
+        rows.append(row)
     return rows, out
 
 

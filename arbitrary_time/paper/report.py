@@ -297,14 +297,18 @@ def _robots(m: Mapping[str, Any]) -> list[str]:
                rows) + notes + ([""] if notes else [])
 
 
+def recovery_ms(x: float | None) -> str:
+    """A recovery time [s] in ms, or '> 0.4 s' when the error did not come back."""
+    return "> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
+
+
 def _contact(m: Mapping[str, Any]) -> list[str]:
     rows = []
     for r in m.get("contact", []):
         window = r["force_in_window_N"]
         force = "—" if window is None else \
             f"{window[0]:.4f} ({window[1]:.4f} … {window[2]:.4f})"
-        recovery = ", ".join("> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
-                             for x in r["force_error_recovery_s"])
+        recovery = ", ".join(recovery_ms(x) for x in r["force_error_recovery_s"])
         rows.append((f"`{r['run']}`", r["status"], f"{1e3 * r['max_penetration_m']:.2f} mm",
                      f"{1e3 * r['max_reference_depth_m']:.2f} mm", force,
                      _g(r["max_wrench_error_N"], "N"), _g(r["max_wrench_error_in_windows_N"], "N"),
@@ -314,6 +318,16 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
                      _g(r["peak_torque"], "N m")))
     if not rows:
         return []
+    notes = [f"- `{r['run']}`: at the touch ({r['switch_times_s'][0]:.3f} s) the force estimate "
+             f"lags the stiff contact until the adaptive gain has grown (peak αo "
+             f"{_g(r['peak_alpha_o'])}); it is back in its band after "
+             f"{recovery_ms(r['force_error_recovery_s'][0])} against a "
+             f"{1e3 * m['conventions']['switch_window_s']:g} ms switch window. Through M⁻¹ the "
+             f"lag moves s_ec by up to {_g(r['s_ec_peak_after_touch'], 'rad/s')} "
+             f"(∫M⁻¹(τ_ext − τ̂_ext)dt alone: "
+             f"{_g(r['integral_minv_force_error'], 'rad/s')}); the Lemma-1 bound, counted from "
+             "t = 0 with s_ec(0) = 0, does not cover a disturbance that starts later."
+             for r in m.get("contact", []) if r["switch_times_s"]]
     return ["## Contact tasks in task space: panda and ur5", "",
             "`press_slide_release` (see `arbitrary_time.scenarios`): start at rest 2 cm above a "
             "10 kN/m, 100 N s/m surface, approach at about 2 cm/s, press 10 N, slide 8 cm, "
@@ -321,10 +335,8 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
             "admittance shapes q_r from the in-loop wrench estimate F̂ = (Jᵀ)⁺ τ̂ext, and the "
             "reference is placed F*(1/K_d + 1/k_e) below the surface so that the admittance "
             "alone regulates the force. The claims are in the tables headed by robot and "
-            "scenario above. These runs replace the earlier joint-sinusoid runs into a "
-            "1000 N/m plane, which drove panda's tool 25 cm into the plane (255 N) after the "
-            "bounds and started ur5's 1.1 m inside it (1.1 kN, αo up to 1.5e3): their failures "
-            "came from the task, not from the estimate.", ""] + \
+            "scenario above; e1 leaves its band at the touch too, and its verdict only says "
+            "it was back before T_ec1 + T_ec2 counted from t = 0.", ""] + notes + [""] + \
         _table(("run", "status", "max penetration", "deepest reference", "f_n while judged "
                 "[N] mean (min … max)", "max ‖F̂ − f‖ outside switch windows (after T_o2)",
                 "max ‖F̂ − f‖ inside windows", "contact switches [s]",
