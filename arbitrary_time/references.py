@@ -161,7 +161,7 @@ class CSVTrajectory(Reference):
         super().__init__(model, params)
         self._spline = _CSVSpline(Path(self.params.path), model.nv,
                                   f"(t and {model.nv} joints)")
-        self.path = self._spline.path
+        self.path, self.t = self._spline.path, self._spline.t
 
     def joint_coordinates(self, t):
         return self._spline(t)
