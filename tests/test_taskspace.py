@@ -71,6 +71,24 @@ def test_compiled_damped_inverse_matches_numpy_and_damps_singularities(twolink, 
     assert np.abs(dls_inverse(J)).max() < 1.0 / 0.05
 
 
+@pytest.mark.parametrize("orientation", [False, True])
+def test_task_admittance_kernels_match_their_twin(panda, orientation):
+    """step_task (compiled DLS and (T2)) equals reference_step (numpy, literal) to 1e-12 over
+    300 steps of a circle under a varying wrench.
+    """
+    ref = make_reference("circle", panda, {"radius": 0.04, "frequency": 0.5})
+    params = {"orientation": orientation, "Kd": [600.0]}
+    block, twin = (make_admittance("task", panda, H, params) for _ in range(2))
+    t = np.arange(300) * H
+    q_d = ref.sample(t[:1])[0][0]
+    x_d, dx_d, ddx_d = ref.task_coordinates(t)
+    for k in range(len(t)):
+        f = np.array([5.0 * np.sin(30 * t[k]), 2.0, -3.0, 0.2, -0.1, 0.3])[:block.rows]
+        block.step_task(q_d, x_d[k], dx_d[k], ddx_d[k], f)
+        twin.reference_step(q_d, x_d[k], dx_d[k], ddx_d[k], f)
+        np.testing.assert_allclose(block.signals.data, twin.signals.data, rtol=0, atol=1e-12)
+
+
 def test_frame_classical_acceleration_is_jdot_qdot(panda):
     """J̇ q̇ used by (T2) equals the finite difference of J along q̇ (1e-6)."""
     adm = TaskSpaceAdmittance(panda, H)

@@ -40,7 +40,7 @@ from ..exceptions import ParameterError
 from ..model import RobotModel
 from ..parameters import Params, param
 from ..signals import Signals
-from ..wrench import dls_inverse_into
+from ..wrench import dls_inverse, dls_inverse_into
 
 
 @njit(cache=True)
@@ -156,6 +156,22 @@ class TaskSpaceAdmittance(PeriodicBlock):
             ddx_d: its acceleration (3,) [m/s²].
             f_hat: the estimated wrench on the tool (rows,) [N (, N m)].
         """
+        self._advance(q_posture, x_d, dx_d, ddx_d, f_hat, compiled=True)
+
+    def reference_step(self, q_posture: np.ndarray, x_d: np.ndarray, dx_d: np.ndarray,
+                       ddx_d: np.ndarray, f_hat: np.ndarray) -> None:
+        """:meth:`step_task` with (T2) written literally in numpy (the kernels' twin).
+
+        Args:
+            q_posture: the null-space posture (nq,).
+            x_d: desired frame position (3,) [m].
+            dx_d: its velocity (3,) [m/s].
+            ddx_d: its acceleration (3,) [m/s²].
+            f_hat: the estimated wrench on the tool (rows,).
+        """
+        self._advance(q_posture, x_d, dx_d, ddx_d, f_hat, compiled=False)
+
+    def _advance(self, q_posture, x_d, dx_d, ddx_d, f_hat, compiled: bool) -> None:
         s, prm, h, rows = self.signals, self.params, self.h, self.rows
         model = self.model
         z, dz, qs, dqs = s["z"], s["dz"], s["q_state"], s["dq_state"]
@@ -179,13 +195,17 @@ class TaskSpaceAdmittance(PeriodicBlock):
             a_r = np.concatenate([ddx_r, ddz[3:]])
         else:
             v_r, a_r = dx_r, ddx_r
-        J = np.ascontiguousarray(J)
-        Jp = self._pinv
-        dls_inverse_into(J, prm.dls_epsilon, prm.dls_lambda, Jp)
         posture = prm.kp_posture * model.difference(q_posture, qs) - prm.kv_posture * dqs
         self.q_r[:], self.dq_r[:] = qs, dqs
-        task_acceleration(J, Jp, dqs, v_r, a_r, e, jdq, posture, prm.kp_task, prm.kv_task,
-                          self.ddq_r)
+        if compiled:
+            J = np.ascontiguousarray(J)
+            dls_inverse_into(J, prm.dls_epsilon, prm.dls_lambda, self._pinv)
+            task_acceleration(J, self._pinv, dqs, v_r, a_r, e, jdq, posture, prm.kp_task,
+                              prm.kv_task, self.ddq_r)
+        else:
+            Jp = dls_inverse(J, prm.dls_epsilon, prm.dls_lambda)
+            self.ddq_r[:] = Jp @ (a_r + prm.kv_task * (v_r - J @ dqs) + prm.kp_task * e - jdq) \
+                + (np.eye(self.nv) - Jp @ J) @ posture
         ddq = self.ddq_r
         s["x_r"][:], s["dx_r"][:], s["x_d"][:], s["e_task"][:] = x_r, dx_r, x_d, e[:3]
         z += h * dz
