@@ -26,9 +26,10 @@ from .exceptions import (
 )
 from .naming import printable
 from .progress import ProgressBar, compile_notice
+from .study import command as study_command
 from .termination import signals_as_interrupts
 
-SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot")
+SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -176,6 +177,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     paper.add_argument("--quiet", action="store_true",
                        help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+
+    study_command.add_parser(sub, _Formatter, _add_robot_args)
 
     replay = sub.add_parser("replay", formatter_class=_Formatter,
                             help="meshcat replay of a saved run (live on 127.0.0.1, or --html)")
@@ -346,12 +349,22 @@ def _cmd_list(args: argparse.Namespace) -> int:
     print("rate sources (observer arbitrary_time, --rate-source):")
     for name, source in RATE_SOURCES.items():
         print(f"  {name:20s} {source.description}")
+    from .plant_model import PlantParams
+    from .sensors import SensorParams
+
+    class _Section:  # a parameter table listed like a block
+        def __init__(self, description: str, params: type) -> None:
+            self.description, self.Params = description, params
+
     sections: list[tuple[str, Mapping[str, Any]]] = [
         ("observers (--observer-param)", OBSERVERS),
         ("controllers (--controller-param)", CONTROLLERS),
         ("admittance models (--admittance-model, --admittance-param)", ADMITTANCE_MODELS),
         ("environments (--env-param)", ENVIRONMENTS),
-        ("references (--reference-param)", REFERENCES)]
+        ("references (--reference-param)", REFERENCES),
+        ("plant and sensors ([plant] --plant-param, [sensor] --sensor-param)",
+         {"plant": _Section("how the simulated arm differs from the model", PlantParams),
+          "sensor": _Section("encoders, noise, delays", SensorParams)})]
     for title, registry in sections:
         print(f"{title}:")
         for name, cls in registry.items():
@@ -472,7 +485,8 @@ def _folders(paths) -> list[str]:
 
 
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
-            "replay": _cmd_replay, "export": export.run, "plot": plotting.run}
+            "replay": _cmd_replay, "export": export.run, "plot": plotting.run,
+            "study": study_command.run}
 
 
 def _normalize(argv: list[str]) -> list[str]:

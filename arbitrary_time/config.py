@@ -7,7 +7,7 @@ import math
 import os
 import tomllib
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, cast
 
 from .exceptions import ConfigError, ParameterError
 from .files import read_bytes_bounded
@@ -15,6 +15,9 @@ from .integrators import INTEGRATORS
 from .parameters import Params, param
 
 MAX_CONFIG_BYTES = 2**20
+if TYPE_CHECKING:
+    from .plant_model import PlantParams
+    from .sensors import SensorParams
 
 
 class SimulationConfig(Params):
@@ -76,16 +79,52 @@ class SimulationConfig(Params):
     torque_limit: str | tuple[float, ...] = param(
         "none", unit="N m", doc="actuator torque limits: none, urdf or values per joint",
         kind="custom", metavar="none|urdf|'T1 T2 ...'")
-    noise_q: float = param(0.0, "nonneg", "rad", "std of position noise")
-    noise_dq: float = param(0.0, "nonneg", "rad/s", "std of velocity noise")
-    seed: int = param(0, "nonneg", "", "random seed")
+    noise_q: float | None = param(None, "nonneg", "rad", "std of position noise; the same "
+                                  "as --sensor-param noise_q=... (moved into [sensor])",
+                                  default_text="0")
+    noise_dq: float | None = param(None, "nonneg", "rad/s", "std of velocity noise; the same "
+                                   "as --sensor-param noise_dq=... (moved into [sensor])",
+                                   default_text="0")
+    seed: int = param(0, "nonneg", "", "random seed (of the sensor noise)")
+    plant: Mapping[str, Any] = param(
+        {}, doc="how the simulated arm differs from the model, e.g. mass_scale=1.2 "
+                "payload_mass=1 viscous_friction=0.5 (TOML [plant])", kind="table",
+        flag="plant-param")
+    sensor: Mapping[str, Any] = param(
+        {}, doc="sensors and actuation, e.g. encoder_counts=4096 delay=1 "
+                "velocity=difference (TOML [sensor])", kind="table", flag="sensor-param")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not isinstance(self.robot, str) or not self.robot:
             raise ParameterError("robot", self.robot, "a robot name or URDF path", "config")
         object.__setattr__(self, "torque_limit", _torque_limit(self.torque_limit))
+        self._move_noise_to_sensor()
         self._validate_blocks()
+        self.plant_params  # noqa: B018  (validates the [plant] table)
+        self.sensor_params  # noqa: B018  (validates the [sensor] table)
+
+    def _move_noise_to_sensor(self) -> None:
+        """The top-level ``noise_q`` / ``noise_dq`` keys of 0.1 live on in ``[sensor]``."""
+        sensor = _noise_into_sensor({"noise_q": self.noise_q, "noise_dq": self.noise_dq},
+                                    self.sensor)
+        object.__setattr__(self, "sensor", sensor)
+        object.__setattr__(self, "noise_q", None)
+        object.__setattr__(self, "noise_dq", None)
+
+    @property
+    def plant_params(self) -> PlantParams:
+        """The validated ``[plant]`` section."""
+        from .plant_model import PlantParams
+
+        return cast(PlantParams, PlantParams.from_mapping(self.plant))
+
+    @property
+    def sensor_params(self) -> SensorParams:
+        """The validated ``[sensor]`` section."""
+        from .sensors import SensorParams
+
+        return cast(SensorParams, SensorParams.from_mapping(self.sensor))
 
     def _validate_blocks(self) -> None:
         """Names exist in their registries and parameters are in range (robot-independent)."""
@@ -118,6 +157,18 @@ class SimulationConfig(Params):
             raise ConfigError(f"unknown configuration key(s) {unknown}; valid keys: "
                               f"{', '.join(cls.field_names())}", "config")
         merged = (base or cls()).to_dict()
+        if clean.get("noise_q") is not None or clean.get("noise_dq") is not None:
+            # the old keys set the sensor's values, over the base's (checked against a
+            # [sensor] table given alongside)
+            given = clean.get("sensor")
+            if isinstance(given, Mapping):
+                sensor = _noise_into_sensor(clean, given)
+            else:
+                sensor = dict(merged["sensor"])
+                sensor.update({k: clean[k] for k in ("noise_q", "noise_dq")
+                               if clean.get(k) is not None})
+            clean["sensor"] = sensor
+            clean["noise_q"] = clean["noise_dq"] = None
         merged.update(clean)
         for k, v in merged.items():
             if isinstance(v, list):
@@ -153,6 +204,20 @@ def block_registries() -> dict[str, Mapping[str, Any]]:
 
     return {"observer": OBSERVERS, "controller": CONTROLLERS, "environment": ENVIRONMENTS,
             "reference": REFERENCES, "admittance": ADMITTANCE_MODELS}
+
+
+def _noise_into_sensor(old: Mapping[str, Any], sensor: Mapping[str, Any]) -> dict[str, Any]:
+    """``sensor`` with the old top-level noise keys moved in; a disagreement is an error."""
+    out = dict(sensor)
+    for name in ("noise_q", "noise_dq"):
+        value = old.get(name)
+        if value is None:
+            continue
+        if name in out and out[name] != value:
+            raise ConfigError(f"{name} = {value!r} and sensor.{name} = {out[name]!r} disagree; "
+                              f"set it only in [sensor]", name)
+        out[name] = value
+    return out
 
 
 def _torque_limit(value: Any) -> str | tuple[float, ...]:
@@ -206,6 +271,11 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
     if isinstance(dirs, list):
         data["package_dirs"] = [os.path.abspath(path.parent / d) if isinstance(d, str) else d
                                 for d in dirs]
+    plant = data.get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("urdf"), str) and \
+            (plant["urdf"].endswith(".urdf") or "/" in plant["urdf"]) and \
+            not Path(plant["urdf"]).is_absolute():
+        plant["urdf"] = str((path.parent / plant["urdf"]).resolve())
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():

@@ -1,8 +1,10 @@
 r"""Fixed-step plant integration with the torque held over the control period (zero-order hold).
 
-The plant is :math:`\ddot q = \mathrm{ABA}(q, \dot q, \tau + \tau_{ext}(t, q, \dot q))`, with the
-true environment torque evaluated at every stage. Positions move on the configuration manifold
-(:math:`q \oplus \delta`); for the abelian joints of fixed-base URDF arms (revolute, prismatic,
+The plant is :math:`\ddot q = \mathrm{ABA}(q, \dot q, \tau + \tau_{ext} + \tau_f)`, with the true
+environment torque :math:`\tau_{ext}(t, q, \dot q)` and the plant's joint friction
+:math:`\tau_f(\dot q)` (see :mod:`arbitrary_time.plant_model`; none by default) evaluated at
+every stage. Positions move on the configuration manifold (:math:`q \oplus \delta`); for the
+abelian joints of fixed-base URDF arms (revolute, prismatic,
 continuous) the RK4 update below is exactly classical RK4 in joint coordinates.
 """
 
@@ -17,6 +19,7 @@ from numba import njit
 from .environments import Environment, env_kernel_torque
 from .exceptions import ConfigError, ParameterError
 from .model import RobotModel
+from .plant_model import JointFriction, add_friction
 
 INTEGRATORS = ("rk4", "semi_implicit_euler")
 
@@ -124,10 +127,11 @@ class Plant:
         environment: the true external torque.
         method: ``"rk4"`` (default) or ``"semi_implicit_euler"``.
         dt: plant step [s].
+        friction: the plant's joint friction (None: none).
     """
 
     def __init__(self, model: RobotModel, environment: Environment, method: str,
-                 dt: float) -> None:
+                 dt: float, friction: JointFriction | None = None) -> None:
         if method not in INTEGRATORS:
             raise ConfigError(f"unknown integrator {method!r}; choose from "
                               f"{', '.join(INTEGRATORS)}", "integrator")
@@ -135,6 +139,7 @@ class Plant:
         self.environment = environment
         self.method = method
         self.dt = float(dt)
+        self.friction = friction
         self._m = model.model
         self._d = model.model.createData()
         self._aba = model.aba  # Pinocchio's ABA, or CRBA and a solve for mimic joints
@@ -152,7 +157,8 @@ class Plant:
         if method != "rk4":
             self.single_step = self._euler
         elif kernel is not None and model.is_vector_space:
-            self.single_step = self._rk4_compiled
+            self.single_step = self._rk4_compiled if friction is None else \
+                self._rk4_compiled_friction
             self.provides_tau_ext = True
             self._kind = kernel[0]
             self._W = np.zeros((len(RK4_ROWS), max(nv, 3)))
@@ -167,6 +173,9 @@ class Plant:
         r""":math:`\ddot q` [rad/s²] under τ and the environment at (t, q, q̇)."""
         self.environment.torque(t, q, dq, self._tau_ext)
         _add(tau, self._tau_ext, self._tau_total)
+        if self.friction is not None:
+            f = self.friction
+            add_friction(dq, f.b, f.fc, f.vs, self._tau_total)
         return self._aba(self._m, self._d, q, dq, self._tau_total)
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, n: int,
@@ -194,6 +203,28 @@ class Plant:
         _rk4_stage(q, dq, W, ddq, h2, 3, t + h2, kind)
         ddq = aba(m, d, q_stage, dq3, tau_total)
         _rk4_stage(q, dq, W, ddq, dt, 4, t + dt, kind)
+        ddq = aba(m, d, q_stage, dq4, tau_total)
+        _rk4_end(q, dq, W, ddq, dt, kind, t_next, tau_ext_next)
+
+    def _rk4_compiled_friction(self, t, q, dq, tau, dt, t_next, tau_ext_next) -> None:
+        """:meth:`_rk4_compiled` with the joint friction added at each stage's velocity."""
+        m, d, W, kind, aba = self._m, self._d, self._W, self._kind, self._aba
+        q_stage, dq2, dq3, dq4, tau_total = self._rows
+        f = self.friction
+        assert f is not None  # chosen only with friction
+        b, fc, vs = f.b, f.fc, f.vs
+        h2 = 0.5 * dt
+        _rk4_begin(q, dq, tau, W, t, kind)
+        add_friction(dq, b, fc, vs, tau_total)
+        ddq = aba(m, d, q, dq, tau_total)
+        _rk4_stage(q, dq, W, ddq, h2, 2, t + h2, kind)
+        add_friction(dq2, b, fc, vs, tau_total)
+        ddq = aba(m, d, q_stage, dq2, tau_total)
+        _rk4_stage(q, dq, W, ddq, h2, 3, t + h2, kind)
+        add_friction(dq3, b, fc, vs, tau_total)
+        ddq = aba(m, d, q_stage, dq3, tau_total)
+        _rk4_stage(q, dq, W, ddq, dt, 4, t + dt, kind)
+        add_friction(dq4, b, fc, vs, tau_total)
         ddq = aba(m, d, q_stage, dq4, tau_total)
         _rk4_end(q, dq, W, ddq, dt, kind, t_next, tau_ext_next)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import functools
 import hashlib
 import warnings
@@ -300,6 +301,28 @@ class RobotModel:
     def geometry_text(self) -> str | None:
         """The URDF text the geometry is built from (None for a Pinocchio model)."""
         return self._geometry_text
+
+    def dynamics_checksum(self) -> str:
+        """SHA-256 of the dynamic parameters actually simulated: every body's mass, centre of
+        mass and rotational inertia, the joint placements and gravity (16 significant digits).
+        """
+        rows = [f"g {self.gravity:.16e}"]
+        for j in range(1, self.model.njoints):
+            inertia, placement = self.model.inertias[j], self.model.jointPlacements[j]
+            values = [inertia.mass, *inertia.lever, *np.asarray(inertia.inertia).ravel(),
+                      *np.asarray(placement.homogeneous).ravel()]
+            rows.append(" ".join(f"{float(x):.16e}" for x in values))
+        return hashlib.sha256("\n".join(rows).encode()).hexdigest()
+
+    def with_model(self, model: pin.Model, source: str | None = None) -> "RobotModel":
+        """The same robot (URDF, frames, locked joints, geometry) with other dynamic
+        parameters: the simulated plant when it differs from the model (``[plant]``).
+        """
+        derived = copy.copy(self)
+        derived.model = model
+        derived.data = model.createData()
+        derived.source = source or self.source
+        return derived
 
     def _check_shapes(self, q: Array, dq: Array) -> None:
         if q.shape != (self.nq,) or dq.shape != (self.nv,):

@@ -2,14 +2,17 @@ r"""The closed loop: plant + environment + observer + admittance + controller, s
 
 One control step k at :math:`t_k = k h`, as a digital controller runs it:
 
-1. measure :math:`q_k, \dot q_k` (plus optional sensor noise) and compute M, C, G;
+1. measure :math:`q_k, \dot q_k` (exact, or through the ``[sensor]`` model: encoder, noise,
+   differenced velocity, delay) and compute the *model's* M, C, G there;
 2. the observer advances over the period that ended, using the torque applied in it;
 3. with a contact frame, the wrench estimate :math:`\hat F = (J^T)^+\hat\tau_{ext}` there;
    the admittance model reshapes :math:`q_d(t_k)` (joint space) or :math:`x_d(t_k)` (task
    space, driven by :math:`\hat F`) into :math:`q_r`; the controller returns
    :math:`\tau_k` (saturated if limits are set);
 4. every value is checked (non-finite or above 1e10 raises SimulationDiverged), then recorded;
-5. the plant is integrated over the period with :math:`\tau_k` held.
+5. the plant (the ``[plant]`` truth, which may differ from the model and has joint friction)
+   is integrated over the period with :math:`\tau_{k-d_a}` held (actuation delay
+   :math:`d_a`, 0 by default).
 """
 
 from __future__ import annotations
@@ -45,9 +48,11 @@ from .exceptions import (
 from .integrators import Plant, substeps
 from .model import PINOCCHIO_SOURCE, URDF_TEXT_SOURCE, RobotModel, load_robot
 from .observers import Observer, make_observer
+from .plant_model import JointFriction, build_plant, plant_metadata
 from .provenance import provenance
 from .references import Reference, make_reference
 from .results import SimulationResult
+from .sensors import ActuationDelay, Sensor, SensorParams
 from .signal_info import describe_signals
 from .signals import Signals
 from .wrench import WrenchEstimator
@@ -102,11 +107,16 @@ class Simulator:
                  duration: float, control_period: float, plant_step: float | None = None,
                  integrator: str = "rk4", record_every: int = 0,
                  q0: np.ndarray | None = None, dq0: np.ndarray | None = None,
-                 torque_limit: np.ndarray | None = None, noise_q: float = 0.0,
-                 noise_dq: float = 0.0, seed: int = 0,
+                 torque_limit: np.ndarray | None = None, sensor: SensorParams | None = None,
+                 seed: int = 0, plant_model: RobotModel | None = None,
+                 friction: JointFriction | None = None,
                  metadata: dict[str, Any] | None = None,
                  wrench: WrenchEstimator | None = None) -> None:
         self.model = model
+        #: the simulated arm (the truth); the model itself unless ``[plant]`` says otherwise
+        self.plant_model = plant_model if plant_model is not None else model
+        if self.plant_model.nq != model.nq or self.plant_model.nv != model.nv:
+            raise ConfigError("the plant and the model must have the same joints", "plant")
         self.observer, self.controller, self.admittance = observer, controller, admittance
         self.environment, self.reference = environment, reference
         self.wrench = wrench
@@ -132,11 +142,13 @@ class Simulator:
             raise ConfigError(f"q0 needs {model.nq} values and dq0 {model.nv}; got "
                               f"{self.q0.size} and {self.dq0.size}", "config.q0")
         self.torque_limit = torque_limit
-        self.noise = (noise_q, noise_dq)
+        self.sensor_params = sensor if sensor is not None else SensorParams()
         self.seed = seed
         self.metadata = dict(metadata or {})
+        measured = [] if self.sensor_params.is_ideal() else \
+            [("q_meas", model.nq, True), ("dq_meas", model.nv, True)]
         self.sim = Signals([("q", model.nq, True), ("dq", model.nv, True),
-                            ("tau_ext", model.nv, True)])
+                            ("tau_ext", model.nv, True), *measured])
         blocks = {"observer": observer.signals, "admittance": admittance.signals,
                   "controller": controller.signals, "environment": environment.signals}
         if wrench is not None:
@@ -151,7 +163,8 @@ class Simulator:
         self._blocks = blocks
         self._recorded = (self.sim, *blocks.values())  # the order of the record buffers
         self._check_recording_size()
-        self.plant = Plant(model, environment, integrator, self.h / self.n_sub)
+        self.plant = Plant(self.plant_model, environment, integrator, self.h / self.n_sub,
+                           friction)
 
     @property
     def n_records(self) -> int:
@@ -184,11 +197,17 @@ class Simulator:
         tau = ctrl.tau  # the applied torque: the controller's output, saturated in place
         q[:] = self.q0
         dq[:] = self.dq0
-        nq, nv = model.nq, model.nv
-        noisy = self.noise[0] > 0 or self.noise[1] > 0
-        rng = np.random.default_rng(self.seed)
-        q_meas, dq_meas = (np.zeros(nq), np.zeros(nv)) if noisy else (q, dq)
+        sensed = not self.sensor_params.is_ideal()
+        if sensed:
+            q_meas, dq_meas = sim["q_meas"], sim["dq_meas"]
+            sensor = Sensor(self.sensor_params, model, h, self.seed, q_meas, dq_meas)
+        else:
+            q_meas, dq_meas = q, dq
+        delayed = ActuationDelay(self.sensor_params.actuation_delay, model.nv) \
+            if self.sensor_params.actuation_delay else None
+        tau_plant = tau
         limit = self.torque_limit
+        saturation_flag = obs.saturated
         oracle = obs.reads_true_torque
         every = self.record_every
         n_rec = self.n_records
@@ -221,13 +240,15 @@ class Simulator:
         k = 0
         wall = _time.perf_counter()
         try:
-            self._reset(q, dq)
+            if sensed:
+                sensor.measure(0, q, dq)
+            self._reset(q_meas, dq_meas)
             for k in range(self.n_steps):
                 t = k * h
                 if faulty:
                     injector.before_environment(k)
-                if noisy:
-                    self._measure(rng, q, dq, q_meas, dq_meas)
+                if sensed and k:
+                    sensor.measure(k, q, dq)
                 M, C, G = compute_mcg(q_meas, dq_meas)
                 if env_each_step or not k:
                     env_torque(t, q, dq, tau_ext)
@@ -249,18 +270,22 @@ class Simulator:
                 else:
                     adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
                 ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
-                if limit is not None and _saturate(tau, limit):
-                    saturated += 1
+                if limit is not None:
+                    hit = _saturate(tau, limit)
+                    saturated += hit
+                    saturation_flag[0] = 1.0 if hit else 0.0
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)
                 if which >= 0:
                     raise self._diverged(which, idx, check, check_names, k, t)
                 if k % every == 0:
                     _record(sources, columns, records, rec)
                     rec += 1
+                if delayed is not None:
+                    tau_plant = delayed.push(tau)
                 if n_sub == 1:
-                    plant_single(t, q, dq, tau, dt, (k + 1) * h, tau_ext)
+                    plant_single(t, q, dq, tau_plant, dt, (k + 1) * h, tau_ext)
                 else:
-                    plant.step(t, q, dq, tau, n_sub, (k + 1) * h, tau_ext)
+                    plant.step(t, q, dq, tau_plant, n_sub, (k + 1) * h, tau_ext)
                 if progress is not None and k % stride == 0:
                     progress(k, self.n_steps)
         except SimulationDiverged as exc:
@@ -286,17 +311,6 @@ class Simulator:
         if self.wrench is not None:
             self.wrench.reset()
         self.environment.signals.clear()
-
-    def _measure(self, rng, q, dq, q_meas, dq_meas) -> None:
-        nq_std, ndq_std = self.noise
-        noise_q = rng.normal(0.0, nq_std, self.model.nv) if nq_std > 0 else None
-        if noise_q is None:
-            q_meas[:] = q
-        elif self.model.is_vector_space:
-            q_meas[:] = q + noise_q
-        else:
-            q_meas[:] = self.model.integrate(q, noise_q)
-        dq_meas[:] = dq + (rng.normal(0.0, ndq_std, self.model.nv) if ndq_std > 0 else 0.0)
 
     def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
         value = float(check[which][idx])
@@ -366,11 +380,14 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
         model = robot_from_config(config)
     else:
         _check_model_matches(config, model)
+    plant_params = config.plant_params
+    plant_model, friction = build_plant(model, plant_params, lock=config.lock,
+                                        gravity=config.gravity)
     h = config.control_period
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
-    env_block = FunctionTorque(model, fn=environment) if environment is not None else \
-        make_environment(config.environment, model, config.environment_params)
+    env_block = FunctionTorque(plant_model, fn=environment) if environment is not None else \
+        make_environment(config.environment, plant_model, config.environment_params)
     ref_block = FunctionReference(model, fn=reference) if reference is not None else \
         make_reference(config.reference, model, config.reference_params)
     admittance = make_admittance(config.admittance_model, model, h, config.admittance_params,
@@ -389,6 +406,8 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     limit = _torque_limit(config, model)
     origin = provenance()
     metadata = {"config": config.to_dict(), "robot": robot_metadata(model),
+                "plant": plant_metadata(plant_model, plant_params, friction),
+                "sensor": config.sensor_params.to_dict(),
                 "versions": versions(), "git_revision": origin["git_revision"],
                 "provenance": origin, "seed": config.seed}
     if user:
@@ -397,9 +416,9 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
                      environment=env_block, reference=ref_block, duration=config.duration,
                      control_period=h, plant_step=config.plant_step,
                      integrator=config.integrator, record_every=config.record_every, q0=q0,
-                     dq0=dq0, torque_limit=limit, noise_q=config.noise_q,
-                     noise_dq=config.noise_dq, seed=config.seed, metadata=metadata,
-                     wrench=wrench)
+                     dq0=dq0, torque_limit=limit, sensor=config.sensor_params,
+                     seed=config.seed, plant_model=plant_model, friction=friction,
+                     metadata=metadata, wrench=wrench)
 
 
 def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,
@@ -516,7 +535,8 @@ def robot_metadata(model: RobotModel) -> dict[str, Any]:
     meta: dict[str, Any] = {
         "name": model.name, "source": model.source,
         "urdf": str(model.urdf_path) if model.urdf_path is not None else None,
-        "urdf_sha256": model.checksum, "nq": model.nq, "nv": model.nv,
+        "urdf_sha256": model.checksum, "dynamics_sha256": model.dynamics_checksum(),
+        "total_mass": model.total_mass, "nq": model.nq, "nv": model.nv,
         "joint_names": list(model.joint_names), "joint_types": list(model.joint_types),
         "locked_joints": list(model.locked_joints), "gravity": model.gravity,
         "mimic_joints": [{"joint": m.joint, "leader": m.leader, "multiplier": m.multiplier,

@@ -7,6 +7,11 @@ r"""The paper's arbitrary-time force observer with its two-layer adaptive gain (
     \dot v_F = -\alpha_o\,\mathrm{sign}(s_o) - \Phi_2(s_o), \quad \hat\tau_{ext} = v_F
 
 with :math:`\alpha_o` adapted by the dual-layer law (10)-(14) (paper-notes §8).
+
+Extension beyond the paper (off by default): with ``freeze_on_saturation`` the adaptation
+(10)-(12) stops, :math:`\dot\alpha_o = \dot r_o = 0`, over every period whose applied torque
+was clipped at the actuator limits, so that αo does not wind up while the controller cannot
+act (see ``docs/robustness.md``).
 """
 
 from __future__ import annotations
@@ -29,13 +34,14 @@ LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "a
  PHI2_S_O) = range(13)
 #: constants of the compiled step: parameters by their field names, then derived values
 CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
-             "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain")
+             "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain",
+             "freeze_on_saturation")
 (T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
- SOURCE_MODE, FILTER_GAIN) = range(13)
+ SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION) = range(14)
 
 
 @njit(cache=True)
-def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
+def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, sc, saturated, c):
     p, w, w_prev, tau_raw = view(data, b, P), view(data, b, W), view(data, b, W_PREV), \
         view(data, b, TAU_RAW)
     xi, v_f, s_o, e_vir = view(data, b, XI), view(data, b, TAU_EXT_HAT), view(data, b, S_O), \
@@ -43,9 +49,10 @@ def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
     alpha, r_o, u_bar = view(data, b, ALPHA_O), view(data, b, R_O), view(data, b, U_BAR)
     phi1_e_vir, phi2_s_o = view(data, b, PHI1_E_VIR), view(data, b, PHI2_S_O)
     h = c[H]
+    frozen = c[FREEZE_ON_SATURATION] != 0.0 and saturated[0] != 0.0  # anti-windup extension
     n = p.shape[0]
     momentum_terms(M, C, G, dq, p, w)
-    source_residual(int(c[SOURCE_MODE]), p, w_prev, tau_prev, tau_ext, src, h,
+    source_residual(int(c[SOURCE_MODE]), p, w, w_prev, tau_prev, tau_ext, src, sc, h,
                     c[DIFFERENTIATOR_GAIN], tau_raw)
     # Eq. (7), explicit Euler over the period that ended: xi_k = xi_{k-1} + h xi_dot_{k-1}.
     phi_into(e_vir, c[T_O1], c[RHO_O1], phi1_e_vir)
@@ -64,8 +71,8 @@ def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
         u_bar[i] += c[FILTER_GAIN] * (u - u_bar[i])
         norm2 += u_bar[i] * u_bar[i]
         v_f[i] += h * u
-    # Eqs. (10)-(13): dual-layer adaptation of alpha_o (clamped at 0).
-    for j in range(alpha.shape[0]):
+    # Eqs. (10)-(13): dual-layer adaptation of alpha_o (clamped at 0); none while frozen.
+    for j in range(0 if frozen else alpha.shape[0]):
         mag = abs(u_bar[j]) if per_joint else math.sqrt(norm2)
         delta = alpha[j] - mag / c[A_O] - c[EPS_O]
         if abs(delta) > c[DELTA_OD]:
@@ -96,6 +103,18 @@ class ArbitraryTimeParams(Params):
                              choices=tuple(RATE_SOURCES))
     differentiator_gain: float = param(100.0, "positive", "N m/s",
                                        "Lipschitz gain L of the sliding_mode source")
+    levant_bound: float = param(1000.0, "positive", "N m/s^n",
+                                "bound L on |f^(n+1)| of the levant sources' input f "
+                                "(sigma: |d^n tau_ext/dt^n|; p, order 1: |p''|)")
+    differentiator_order: int = param(2, "positive", "",
+                                      "order n_d of the levant sources (n_d + n_f <= 7)")
+    filtering_order: int = param(1, "positive", "", "filtering order n_f of levant_filtering")
+    differentiator_input: str = param("sigma", doc="what the levant sources differentiate: "
+                                                   "sigma = p - int(w + tau) dt (sigma' = "
+                                                   "tau_ext), or p itself (paper-literal)",
+                                      choices=("sigma", "p"))
+    freeze_on_saturation: bool = param(False, doc="EXTENSION beyond the paper: stop the alpha_o "
+                                                  "adaptation while the torque is saturated")
 
 
 class ArbitraryTimeObserver(Observer):
@@ -110,7 +129,7 @@ class ArbitraryTimeObserver(Observer):
     def __init__(self, model, control_period, params=None) -> None:
         super().__init__(model, control_period, params)
         prm: ArbitraryTimeParams = self.params
-        self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm.differentiator_gain)
+        self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm)
         self.reads_true_torque = self.source.is_oracle  # type: ignore[misc]
         self._bounds = self.signals.bounds(LAYOUT)
         self._consts = pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
@@ -143,14 +162,16 @@ class ArbitraryTimeObserver(Observer):
         if self.reads_true_torque and tau_ext is None:
             raise ValueError("the oracle momentum-rate source needs the true external torque")
         _observer_step(M, C, G, dq, tau_prev, tau_ext if tau_ext is not None else tau_prev,
-                       self.signals.data, self._bounds, self.source.state, self._consts)
+                       self.signals.data, self._bounds, self.source.state, self.source.consts,
+                       self.saturated, self._consts)
 
     def reference_step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
         """:meth:`step` in plain numpy, equation by equation (the compiled step's twin)."""
         s, prm, h = self.signals, self.params, self.h
         p, w_prev = M @ dq, s["w_prev"].copy()
         s["p"][:], s["w"][:] = p, C.T @ dq - G                       # p = M q', w = C^T q' - G
-        s["tau_raw"][:] = self.source.reference_residual(p, w_prev, tau_prev, tau_ext)  # (5)
+        s["tau_raw"][:] = self.source.reference_residual(p, s["w"], w_prev, tau_prev,
+                                                         tau_ext)                      # (5)
         v_f, alpha = s["tau_ext_hat"], s["alpha_o"]
         # (7) xi' = C^T q' - G + tau - Phi_1(e_vir) + v_F, explicit Euler over the last period
         s["phi1_e_vir"][:] = phi_reference(s["e_vir"], prm.T_o1, prm.rho_o1)
@@ -163,6 +184,9 @@ class ArbitraryTimeObserver(Observer):
         # (14) iota_o u_bar' = u - u_bar, exact zero-order-hold update
         s["u_bar"][:] = s["u_bar"] + -math.expm1(-h / prm.iota_o) * (u - s["u_bar"])
         v_f[:] = v_f + h * u
+        s["w_prev"][:] = s["w"]
+        if prm.freeze_on_saturation and self.saturated[0]:
+            return  # extension beyond the paper: no adaptation over a saturated period
         # (13) delta_o = alpha_o - |u_bar| / a_o - eps_o
         mag = np.abs(s["u_bar"]) if alpha.size > 1 else np.linalg.norm(s["u_bar"])
         delta = alpha - mag / prm.a_o - prm.eps_o
@@ -171,4 +195,3 @@ class ArbitraryTimeObserver(Observer):
                                           h * prm.gamma_o * np.abs(delta), 0.0)
         beta = prm.beta_od + s["r_o"]                                 # (11)
         alpha[:] = np.maximum(0.0, alpha - h * beta * np.sign(delta))  # (10), clamped at 0
-        s["w_prev"][:] = s["w"]

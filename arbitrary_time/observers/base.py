@@ -28,6 +28,8 @@ class Observer(PeriodicBlock, abc.ABC):
     Attributes:
         signals: the block's whole state and diagnostics in one buffer (see Signals).
         tau_ext_hat: the current estimate, shape (nv,) [N m] (a view into ``signals``).
+        saturated: ``saturated[0] = 1.0`` tells the observer that ``tau_prev`` of the next
+            update was clipped at the actuator limits (read by the anti-windup option).
     """
 
     reads_true_torque: ClassVar[bool] = False
@@ -40,6 +42,7 @@ class Observer(PeriodicBlock, abc.ABC):
         super().__init__(model, control_period, params)
         self.signals = Signals([("tau_ext_hat", self.nv, True, "output"), *self.signal_spec()])
         self.tau_ext_hat = self.signals["tau_ext_hat"]
+        self.saturated = np.zeros(1)
 
     def signal_spec(self) -> list[SignalSpec]:
         """Extra (name, size, recorded, kind) signals of this observer."""
@@ -48,6 +51,7 @@ class Observer(PeriodicBlock, abc.ABC):
     def reset(self, q: np.ndarray, dq: np.ndarray, terms: DynamicsTerms | None = None) -> None:
         """Start from the measured state (q, q̇) with a zero estimate."""
         self.signals.clear()
+        self.saturated[0] = 0.0
         self._reset(q, dq, terms if terms is not None else self.model.terms(q, dq))
 
     @abc.abstractmethod

@@ -1,0 +1,101 @@
+"""``atc-sim study``: does the method hold on my arm when model, sensors and rate are real?
+
+A grid of real-world errors (:mod:`.grid`: mass error, payload, friction, noise, encoder,
+delay, control period) is run for every observer variant (the paper's observer with each ṗ
+source, the classical momentum observer) and controller (the paper's, computed torque); each
+cell is measured (:mod:`.measure`) and the study writes ``study.csv``, ``study.json``,
+heat maps and a plain-words ``report.md`` (:mod:`.outputs`).
+
+Execution: the runs go through :func:`arbitrary_time.paper.experiments.run_jobs`, the
+project's process pool (one worker per core by default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from ..paper.experiments import Job, run_jobs
+from .grid import AXES, cell_config, cells
+from .grid import base_config as nominal
+from .measure import cell_metrics
+
+Progress = Callable[[str, float], None]
+QUICK_DURATION = 4.0  # [s]: past the 3 s e1 bound
+FULL_DURATION = 6.0  # [s]
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyOutputs:
+    """Paths written by a study and whether every cell held."""
+
+    csv: Path
+    json: Path
+    report: Path
+    figures: dict[str, Path]
+    failed: int
+    total: int
+
+    @property
+    def passed(self) -> bool:
+        """True when every cell held."""
+        return self.failed == 0
+
+
+def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | None = None,
+              quick: bool = False,
+              duration: float | None = None, axes: tuple[str, ...] | None = None,
+              workers: int | None = None, progress: Progress | None = None,
+              command: str = "") -> StudyOutputs:
+    """Run the grid and write its table, figures and report into ``out_dir``.
+
+    Args:
+        out_dir: output folder (created).
+        robot: a registered robot or a URDF path (the paper's arm by default).
+        lock: joints to freeze (None: the robot's own default).
+        quick: the small grid (for CI: 3 observers, 1 controller, 2 values per axis).
+        duration: simulated time per cell [s] (default 4 s quick, 6 s full).
+        axes: only these axes (default all, see :data:`grid.AXES`).
+        workers: worker processes (default: every core).
+        progress: ``progress(label, fraction)`` while the runs go.
+        command: the command line, recorded in the outputs.
+    """
+    from .outputs import write_outputs  # matplotlib: only when a study runs
+
+    start = time.perf_counter()
+    unknown = sorted(set(axes or ()) - set(AXES))
+    if unknown:
+        from ..exceptions import ConfigError
+
+        raise ConfigError(f"unknown study axis {unknown}; choose from {', '.join(AXES)}",
+                          "study --axes")
+    horizon = duration or (QUICK_DURATION if quick else FULL_DURATION)
+    base = nominal(robot, horizon)
+    if lock is not None:
+        base = base.replace(lock=tuple(lock))
+    grid = cells(quick, axes)
+    jobs = [Job(c.name, cell_config(c, base), ("t", "e1", "tau", "tau_ext", "tau_ext_hat",
+                                                "alpha_o", "s_ec")) for c in grid]
+    outputs = run_jobs(jobs, workers=workers or os.cpu_count() or 1, progress=progress,
+                       done_weight=0.95)
+    rows: list[dict[str, Any]] = []
+    for c in grid:
+        out = outputs[c.name]
+        rows.append({"cell": c.name, "variant": c.variant, "controller": c.controller,
+                     "setting": dict(c.setting), **cell_metrics(out.result())})
+    meta = {"robot": robot, "quick": quick, "duration_s": horizon, "axes": list(axes or AXES),
+            "cells": len(rows), "workers": workers or os.cpu_count(), "command": command,
+            "wall_time_s": round(time.perf_counter() - start, 1),
+            "nominal": base.to_dict()}
+    written = write_outputs(Path(out_dir), rows, meta)
+    if progress is not None:
+        progress("report", 1.0)
+    failed = sum(not r["holds"] for r in rows)
+    return StudyOutputs(written["csv"], written["json"], written["report"],
+                        written["figures"], failed, len(rows))
+
+
+__all__ = ["StudyOutputs", "run_study"]

@@ -1,0 +1,165 @@
+"""The robustness study's grid: axes of real-world error, observer and controller variants.
+
+Each axis moves one knob away from the nominal paper setting (the others stay nominal); a
+*pair* varies two axes together. Every cell runs for every (observer variant, controller).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+from ..config import SimulationConfig
+from ..paper.experiments import paper_config
+
+PLANT_STEP = 1e-4  # [s], the plant's step under every control period
+
+
+def _plant(config: SimulationConfig, **changes: Any) -> SimulationConfig:
+    return config.replace(plant={**config.plant, **changes})
+
+
+def _sensor(config: SimulationConfig, **changes: Any) -> SimulationConfig:
+    return config.replace(sensor={**config.sensor, **changes})
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One knob: its name, label, unit, the values of the full and the quick grid."""
+
+    name: str
+    label: str
+    full: tuple[float, ...]
+    quick: tuple[float, ...]
+    nominal: float
+    apply: Callable[[SimulationConfig, float], SimulationConfig]
+    log: bool = False
+
+
+AXES: dict[str, Axis] = {a.name: a for a in (
+    Axis("mass_error", "plant mass error [%]", (-20, -10, 0, 10, 20), (-20, 0, 20), 0,
+         lambda c, v: _plant(c, mass_scale=1 + v / 100)),
+    Axis("payload", "payload at the tool [kg]", (0, 0.1, 0.25, 0.5, 1), (0, 0.1), 0,
+         lambda c, v: _plant(c, payload_mass=float(v))),
+    Axis("friction", "joint friction b [N m s/rad] = f_c [N m]", (0, 0.1, 0.5, 2), (0, 0.5), 0,
+         lambda c, v: _plant(c, viscous_friction=float(v), coulomb_friction=float(v))),
+    Axis("noise_dq", "velocity noise std [rad/s]", (0, 1e-5, 1e-4, 1e-3), (0, 1e-4), 0,
+         lambda c, v: _sensor(c, noise_dq=float(v)), log=True),
+    Axis("noise_q", "position noise std [rad]", (0, 1e-6, 1e-5, 1e-4), (0, 1e-5), 0,
+         lambda c, v: _sensor(c, noise_q=float(v)), log=True),
+    Axis("encoder", "encoder counts per revolution (0 = exact)", (0, 2 ** 20, 2 ** 16, 2 ** 12),
+         (0, 2 ** 16), 0, lambda c, v: _sensor(c, encoder_counts=int(v))),
+    Axis("delay", "measurement delay [control periods]", (0, 1, 2, 5), (0, 1), 0,
+         lambda c, v: _sensor(c, delay=int(v))),
+    Axis("control_period", "control period h [s] (plant step 1e-4 s)",
+         (1e-4, 2e-4, 5e-4, 1e-3, 2e-3), (1e-4, 1e-3), 1e-4,
+         lambda c, v: c.replace(control_period=float(v), plant_step=PLANT_STEP), log=True),
+)}
+
+#: axis pairs drawn as 2-D heat maps (full grid; the quick grid draws the first)
+PAIRS: tuple[tuple[str, str], ...] = (("mass_error", "control_period"),
+                                      ("noise_dq", "control_period"))
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """An observer configuration of the study: label, observer name and its parameters."""
+
+    label: str
+    observer: str
+    params: tuple[tuple[str, Any], ...] = ()
+    ablation: bool = False
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("AT / backward_difference", "arbitrary_time",
+            (("rate_source", "backward_difference"),)),
+    Variant("AT / sliding_mode", "arbitrary_time", (("rate_source", "sliding_mode"),)),
+    Variant("AT / levant", "arbitrary_time", (("rate_source", "levant"),)),
+    Variant("AT / levant_filtering", "arbitrary_time", (("rate_source", "levant_filtering"),)),
+    Variant("AT / oracle (ablation)", "arbitrary_time", (("rate_source", "oracle"),),
+            ablation=True),
+    Variant("momentum", "momentum"),  # its default gain K = 50 1/s, as in the paper comparison
+)
+QUICK_VARIANTS = ("AT / backward_difference", "AT / levant", "momentum")
+CONTROLLERS = ("arbitrary_time", "computed_torque")
+QUICK_CONTROLLERS = ("arbitrary_time",)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One point of the grid: the knob values that differ from nominal, per (variant, ctrl).
+
+    Attributes:
+        setting: ((axis name, value), ...) sorted by axis; () is the nominal cell.
+        variant: the observer variant's label; controller: the controller's name.
+    """
+
+    setting: tuple[tuple[str, float], ...]
+    variant: str
+    controller: str
+
+    @property
+    def name(self) -> str:
+        """A unique, file-safe key of the cell."""
+        knobs = "_".join(f"{a}={v:g}" for a, v in self.setting) or "nominal"
+        obs = self.variant.replace(" / ", "-").replace(" ", "").replace("(", "").replace(")", "")
+        return f"{obs}__{self.controller}__{knobs}"
+
+
+def base_config(robot: str, duration: float) -> SimulationConfig:
+    """The nominal setting: the paper's experiment (Section IV) on the 2-link arms, the default
+    run (sinusoid about home, restoring joint spring) on any other robot or URDF.
+    """
+    if robot in ("twolink", "twolink_liu"):
+        return paper_config(duration).replace(robot=robot)
+    return SimulationConfig(robot=robot, duration=duration)
+
+
+def settings(quick: bool, axes: tuple[str, ...] | None = None
+             ) -> list[tuple[tuple[str, float], ...]]:
+    """Every distinct knob setting of the grid (nominal values dropped, duplicates merged)."""
+    names = tuple(axes) if axes else tuple(AXES)
+    out: list[tuple[tuple[str, float], ...]] = [()]
+    for name in names:
+        ax = AXES[name]
+        for v in (ax.quick if quick else ax.full):
+            out.append(_setting({name: v}))
+    pairs = PAIRS[:1] if quick else PAIRS
+    for a, b in pairs:
+        if a in names and b in names:
+            for va in (AXES[a].quick if quick else AXES[a].full):
+                for vb in (AXES[b].quick if quick else AXES[b].full):
+                    out.append(_setting({a: va, b: vb}))
+    return list(dict.fromkeys(out))
+
+
+def _setting(values: dict[str, float]) -> tuple[tuple[str, float], ...]:
+    return tuple(sorted((k, v) for k, v in values.items() if v != AXES[k].nominal))
+
+
+def cells(quick: bool, axes: tuple[str, ...] | None = None) -> list[Cell]:
+    """Every cell: settings × observer variants × controllers (pairs only for the AT
+    controller and the backward-difference, levant and momentum observers).
+    """
+    variants = [v.label for v in VARIANTS if not quick or v.label in QUICK_VARIANTS]
+    controllers = QUICK_CONTROLLERS if quick else CONTROLLERS
+    out = []
+    for setting in settings(quick, axes):
+        paired = len(setting) > 1
+        for ctrl in controllers:
+            for var in variants:
+                if paired and (ctrl != "arbitrary_time" or var not in QUICK_VARIANTS):
+                    continue
+                out.append(Cell(setting, var, ctrl))
+    return out
+
+
+def cell_config(cell: Cell, base: SimulationConfig) -> SimulationConfig:
+    """The run of a cell: the nominal config with its knobs, observer and controller."""
+    variant = next(v for v in VARIANTS if v.label == cell.variant)
+    config = base.replace(observer=variant.observer, observer_params=dict(variant.params),
+                          controller=cell.controller)
+    for name, value in cell.setting:
+        config = AXES[name].apply(config, value)
+    return config

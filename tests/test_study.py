@@ -1,0 +1,87 @@
+"""`atc-sim study`: the grid, the cell measurements, the outputs and --check."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from arbitrary_time.cli import main
+from arbitrary_time.exceptions import EXIT_CLAIMS_FAILED, EXIT_OK, ConfigError
+from arbitrary_time.simulation import simulate
+from arbitrary_time.study import run_study
+from arbitrary_time.study.grid import AXES, base_config, cell_config, cells, settings
+from arbitrary_time.study.measure import E1_TARGET, cell_metrics
+
+
+def test_grid_settings_vary_one_knob_at_a_time_plus_pairs():
+    quick = settings(True)
+    assert quick[0] == ()
+    assert len(quick) == len(set(quick))
+    singles = [s for s in quick if len(s) == 1]
+    assert {s[0][0] for s in singles} == set(AXES)
+    pairs = [s for s in quick if len(s) == 2]
+    assert pairs and all({a for a, _ in s} == {"control_period", "mass_error"} for s in pairs)
+    full = cells(False)
+    assert {c.controller for c in full} == {"arbitrary_time", "computed_torque"}
+    assert len({c.name for c in full}) == len(full)
+
+
+def test_cell_configs_reach_plant_sensor_and_rate():
+    base = base_config("twolink", 1.0)
+    by = {c.setting: c for c in cells(True) if c.variant == "AT / levant"}
+    cfg = cell_config(by[(("mass_error", 20),)], base)
+    assert cfg.plant["mass_scale"] == pytest.approx(1.2)
+    assert cfg.observer_params["rate_source"] == "levant"
+    cfg = cell_config(by[(("control_period", 1e-3),)], base)
+    assert cfg.control_period == 1e-3 and cfg.plant_step == 1e-4
+    cfg = cell_config(by[(("noise_dq", 1e-4),)], base)
+    assert cfg.sensor["noise_dq"] == 1e-4
+
+
+def test_cell_metrics_against_a_direct_computation(twolink):
+    r = simulate(base_config("twolink", 3.5), model=twolink)
+    m = cell_metrics(r)
+    t = r["t"]
+    err = np.linalg.norm(r["tau_ext_hat"] - r["tau_ext"], axis=1)
+    active = np.abs(r["tau_ext"]) > 1e-9
+    switched = t[1:][np.any(active[1:] != active[:-1], axis=1)]
+    assert switched.size  # the spring engages or releases a joint in this run
+    near = np.zeros(t.shape, dtype=bool)
+    for ts in switched:
+        near |= (t >= ts) & (t < ts + 0.02)
+    keep = (t >= 1.0) & ~near
+    assert m["force_rms"] == pytest.approx(float(np.sqrt(np.mean(err[keep] ** 2))), rel=1e-12)
+    assert m["peak_torque"] == pytest.approx(float(np.abs(r["tau"]).max()))
+    assert m["e1_target_s"] == E1_TARGET == 3.0
+    assert m["holds"] and m["e1_settling_s"] < 1.5 and not m["diverged"]
+
+
+def test_study_writes_table_json_report_and_figures(tmp_path):
+    out = run_study(tmp_path / "s", quick=True, axes=("delay",), duration=1.5, workers=1)
+    assert out.total == 6  # (nominal, delay = 1) x 3 observers x 1 controller
+    rows = list(csv.DictReader(out.csv.open()))
+    assert len(rows) == out.total
+    data = json.loads(out.json.read_text())
+    assert len(data["cells"]) == out.total and data["study"]["duration_s"] == 1.5
+    assert out.failed == sum(row["holds"] == "False" for row in rows)
+    by = {(c["variant"], c["setting"].get("delay", 0)): c for c in data["cells"]}
+    assert by[("AT / backward_difference", 0)]["holds"]  # e1 settles at 1.26 s
+    assert not by[("momentum", 0)]["holds"]  # its lagging estimate keeps e1 out of the band
+    text = out.report.read_text()
+    assert "momentum: holds nowhere" in text and "FAIL" in text
+    for path in out.figures.values():
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ConfigError):
+        run_study(tmp_path / "x", quick=True, axes=("no_such_axis",))
+
+
+def test_study_check_exit_code(tmp_path, capsys):
+    """1 s runs end before e1 can settle (1.24 s at best): every cell fails."""
+    argv = ["study", "--quick", "--axes", "delay", "--duration", "1", "--workers", "1",
+            "--quiet", "--out", str(tmp_path / "c")]
+    assert main(argv) == EXIT_OK
+    assert main(argv + ["--check"]) == EXIT_CLAIMS_FAILED
+    assert "cells hold" in capsys.readouterr().out
