@@ -156,3 +156,41 @@ def test_levant_source_in_the_paper_loop():
     force = measure(r, "force_error")
     assert e1["pass"] and e1["measured_s"] < 1.5
     assert force["pass"]
+
+
+@pytest.mark.parametrize("params", [
+    {"rate_source": "levant", "differentiator_input": "p"},
+    {"rate_source": "levant_filtering", "differentiator_input": "p", "filtering_order": 2},
+    {"rate_source": "levant", "differentiator_order": 3},
+    {"freeze_on_saturation": True},
+])
+def test_observer_twin_for_the_levant_inputs_and_the_frozen_adaptation(twolink, params):
+    """The combinations the registry-driven twin test does not reach (it varies one switch at
+    a time from the defaults): the compiled step against ``reference_step`` at 1e-12, with
+    every other period saturated so that the freeze acts."""
+    from arbitrary_time.observers import ArbitraryTimeObserver
+
+    h = 1e-4
+    block, twin = (ArbitraryTimeObserver(twolink, h, params) for _ in range(2))
+
+    def state(k):
+        t = k * h
+        q = np.array([0.4 * math.sin(3 * t + 1), 0.4 * math.sin(6 * t + 2)])
+        dq = np.array([1.2 * math.cos(3 * t + 1), 2.4 * math.cos(6 * t + 2)])
+        tau = 5.0 * np.sin(7.0 * t + np.array([1.0, 2.0]))
+        return q, dq, twolink.terms(q, dq), tau, 2.0 * np.cos([5.0 * t, 10.0 * t])
+
+    q, dq, terms, _, _ = state(0)
+    block.reset(q, dq, terms)
+    for k in range(1, 200):
+        q, dq, terms, tau, tau_ext = state(k)
+        twin.signals.data[:] = block.signals.data
+        twin.source.state[:] = block.source.state
+        block.saturated[0] = twin.saturated[0] = float(k % 2)
+        block.step(q, dq, tau, terms.M, terms.C, terms.G, tau_ext)
+        twin.reference_step(q, dq, tau, terms.M, terms.C, terms.G, tau_ext)
+        scale = max(1.0, float(np.abs(block.signals.data).max()))
+        np.testing.assert_allclose(twin.signals.data, block.signals.data, rtol=0,
+                                   atol=1e-12 * scale, err_msg=f"step {k}")
+        np.testing.assert_allclose(twin.source.state, block.source.state, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(block.source.state).max()))
