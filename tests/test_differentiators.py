@@ -167,7 +167,8 @@ def test_levant_source_in_the_paper_loop():
 def test_observer_twin_for_the_levant_inputs_and_the_frozen_adaptation(twolink, params):
     """The combinations the registry-driven twin test does not reach (it varies one switch at
     a time from the defaults): the compiled step against ``reference_step`` at 1e-12, with
-    every other period saturated so that the freeze acts."""
+    every other period saturated so that the freeze acts.
+    """
     from arbitrary_time.observers import ArbitraryTimeObserver
 
     h = 1e-4
