@@ -161,7 +161,16 @@ class ContactParams(Params):
                       choices=("plane", "spring", "force"))
     frame: str = param("", doc="contact frame; '' = the robot's end effector")
     stiffness: float = param(1000.0, "nonneg", "N/m", "penalty stiffness")
-    damping: float = param(10.0, "nonneg", "N s/m", "penalty damping")
+    damping: float = param(10.0, "nonneg", "N s/m", "penalty damping (plane: law "
+                           "'kelvin_voigt' only; spring)")
+    law: str = param("kelvin_voigt", doc="plane contact law: 'kelvin_voigt' k d + c d' (the "
+                     "force steps by c d' at touch) or 'hunt_crossley' k d^n (1 + alpha d') "
+                     "(damping proportional to depth: continuous at touch)",
+                     choices=("kelvin_voigt", "hunt_crossley"))
+    dissipation: float = param(10.0, "nonneg", "s/m", "Hunt-Crossley dissipation alpha "
+                               "(law 'hunt_crossley')")
+    exponent: float = param(1.0, "positive", "", "Hunt-Crossley depth exponent n "
+                            "(law 'hunt_crossley'; 1 = linear pad, 1.5 = Hertz)")
     point: tuple = param((), "any", "m", "plane point / spring anchor; () = frame at home")
     normal: tuple = param((0.0, 0.0, 1.0), "any", "", "plane normal (pointing out of the wall)")
     offset: float = param(0.05, "any", "m", "shift of the default point along -normal")
@@ -174,8 +183,14 @@ class ContactParams(Params):
 class EndEffectorContact(Environment):
     r"""Penalty contact at a frame; joint torque :math:`J^T f` (linear Jacobian, world axes).
 
-    plane: :math:`f = \max(0, k\,d + c\,\dot d)\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`
-    (:math:`\dot d = -\dot x\cdot n`, so the damping resists penetration);
+    plane: :math:`f = \max(0, \phi(d, \dot d))\,n` with depth :math:`d = (x_0 - x)\cdot n > 0`
+    (:math:`\dot d = -\dot x\cdot n`, so the damping resists penetration) and, by ``law``,
+    Kelvin–Voigt :math:`\phi = k\,d + c\,\dot d` [N] (k [N/m], c [N s/m]; the force steps
+    by :math:`c\,\dot d` at touch) or Hunt–Crossley (Hunt & Crossley 1975, the compliant-contact
+    law of Drake and MuJoCo-style soft contact) :math:`\phi = k\,d^n(1 + \alpha\,\dot d)`
+    = :math:`k\,d^n + c\,d^n\dot d` with :math:`c = k\alpha` (α [s/m], n the depth
+    exponent): the damping grows with the depth, so the force is continuous at touch, and the
+    max(0, ·) keeps it from pulling while the tool lifts off faster than 1/α;
     spring: :math:`f = -k(x - x_0) - c\,\dot x`;
     force: :math:`f = s(t)\,f_0`, s rising from 0 to 1 as :math:`(1 - \cos)/2` over ``rise``
     from ``t0``, held for ``hold``, falling back the same way (a person's push).
@@ -223,14 +238,46 @@ class EndEffectorContact(Environment):
             f = self.push_profile(t) * self.push
         elif prm.kind == "plane":
             depth = float((self.point - x) @ self.normal)
-            mag = prm.stiffness * depth - prm.damping * float(v @ self.normal) \
-                if depth > 0.0 else 0.0
-            f = max(mag, 0.0) * self.normal
+            f = self.plane_force(depth, -float(v @ self.normal)) * self.normal
         else:
             f = -prm.stiffness * (x - self.point) - prm.damping * v
         self.signals["f_ext"][:] = f
         self.signals["contact_point"][:] = x
         np.dot(J.T, f, out=out)
+
+    def plane_force(self, depth: float, rate: float) -> float:
+        """Normal force magnitude [N] of the plane at depth d [m] and rate ḋ [m/s], ≥ 0."""
+        if depth <= 0.0:
+            return 0.0
+        p = self.params
+        if p.law == "hunt_crossley":
+            mag = p.stiffness * depth ** p.exponent * (1.0 + p.dissipation * rate)
+        else:
+            mag = p.stiffness * depth + p.damping * rate
+        return max(mag, 0.0)
+
+    def reference_torque(self, t, q, dq):
+        """τ_ext = Jᵀ f with the laws of the class docstring, written out (fresh Pinocchio data)."""
+        m, p = self.model.model, self.params
+        data = m.createData()
+        J = pin.computeFrameJacobian(m, data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        pin.framesForwardKinematics(m, data, q)
+        x, v = data.oMf[self.frame_id].translation, J @ dq
+        if p.kind == "force":
+            f = self.push_profile(t) * self.push
+        elif p.kind == "spring":
+            f = -p.stiffness * (x - self.point) - p.damping * v
+        else:
+            d, dd = (self.point - x) @ self.normal, -(v @ self.normal)
+            if d <= 0.0:
+                phi = 0.0
+            elif p.law == "kelvin_voigt":
+                phi = p.stiffness * d + p.damping * dd
+            else:
+                phi = p.stiffness * d ** p.exponent + p.stiffness * p.dissipation \
+                    * d ** p.exponent * dd
+            f = max(phi, 0.0) * self.normal
+        return J.T @ f
 
     def push_profile(self, t: float) -> float:
         """s(t) in [0, 1] of the ``force`` kind."""

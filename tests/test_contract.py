@@ -283,6 +283,9 @@ def test_bad_parameter_values_raise_parameter_error(twolink, tmp_path):
     (lambda m, p: CONTROLLERS["computed_torque"](m, H, p), "kv", -1.0),
     (lambda m, p: ENVIRONMENTS["joint_spring"](m, p), "ke", [-10.0]),
     (lambda m, p: ENVIRONMENTS["contact"](m, p), "stiffness", -1.0),
+    (lambda m, p: ENVIRONMENTS["contact"](m, p), "dissipation", -1.0),
+    (lambda m, p: ENVIRONMENTS["contact"](m, p), "exponent", 0.0),
+    (lambda m, p: ENVIRONMENTS["contact"](m, p), "law", "hertz"),
     (lambda m, p: AdmittanceModel(m, H, p), "Md", [0.0]),
     (lambda m, p: AdmittanceModel(m, H, p), "Kd", [-100.0]),
 ])

@@ -87,6 +87,45 @@ def test_plane_contact_is_jacobian_transpose_force(request, rng, robot):
         assert np.array_equal(env_torque(outside, model, q, dq), np.zeros(model.nv))
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_hunt_crossley_plane_is_jacobian_transpose_force(request, rng, robot):
+    """law = hunt_crossley: f = max(0, k d^n (1 + alpha d')) n, against a finite-difference
+    Jacobian (1e-8 entries: 1e-5 N m tolerance on torques of ~10 N m).
+    """
+    model = request.getfixturevalue(robot)
+    k, alpha, n_exp = 1500.0, 8.0, 1.5
+    for _ in range(5):
+        q = model.random_configuration(rng)
+        dq = 0.1 * rng.normal(size=model.nv)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        fid = make_environment("contact", model, {}).frame_id
+        x, depth = frame_position(model, q, fid), 0.02
+        env = make_environment("contact", model, {
+            "kind": "plane", "law": "hunt_crossley", "stiffness": k, "dissipation": alpha,
+            "exponent": n_exp, "normal": tuple(n), "point": tuple(x + depth * n)})
+        J = fd_jacobian(model, q, fid)
+        rate = -float(n @ (J @ dq))
+        mag = max(0.0, k * depth ** n_exp * (1.0 + alpha * rate))
+        np.testing.assert_allclose(env_torque(env, model, q, dq), J.T @ (mag * n), atol=1e-5)
+
+
+def test_hunt_crossley_force_is_continuous_at_touch_and_never_pulls(twolink):
+    """At touch (d -> 0) Kelvin-Voigt jumps by c d' while Hunt-Crossley starts from 0; leaving
+    fast (alpha d' < -1) Hunt-Crossley gives 0, not a pull.
+    """
+    env = make_environment("contact", twolink, {"law": "hunt_crossley", "stiffness": 1e4,
+                                                "dissipation": 10.0})
+    kv = make_environment("contact", twolink, {"stiffness": 1e4, "damping": 100.0})
+    for d in (1e-9, 1e-6):
+        assert env.plane_force(d, 0.02) == pytest.approx(1e4 * d * 1.2, rel=1e-12)
+        assert kv.plane_force(d, 0.02) == pytest.approx(1e4 * d + 2.0, rel=1e-12)
+    assert env.plane_force(0.0, 0.02) == 0.0 and env.plane_force(-1e-3, 0.02) == 0.0
+    assert env.plane_force(1e-3, -0.2) == 0.0  # 1 + alpha d' = -1: would pull
+    # at the pressing depth F*/k = 1 mm, alpha = c / F* gives Kelvin-Voigt's damping c
+    assert env.plane_force(1e-3, 0.01) == pytest.approx(kv.plane_force(1e-3, 0.01), rel=1e-12)
+
+
 def _fd_gradient(model, q, U):
     g = np.zeros(model.nv)
     for i in range(model.nv):
