@@ -5,7 +5,11 @@ r"""Named contact tasks in task space, built for any registered arm (``atc-sim r
 with a target force, slides 8 cm along it, holds, and lifts off. Force regulation is by the
 task-space admittance alone: the reference is placed :math:`d = F^*(1/K_d + 1/k_e)` below the
 surface, so at rest :math:`K_d (x_r - x_d) = \hat F = k_e\,\delta = F^*` with a
-penetration :math:`\delta = F^*/k_e` = 1 mm (the reference asks for 4.3 mm).
+penetration :math:`\delta = F^*/k_e` = 1 mm (the reference asks for 4.3 mm). The surface is
+Kelvin–Voigt (the force steps by :math:`c\,\dot d` at the touch); with the plane's
+``law = "hunt_crossley"`` (:math:`\alpha = c/F^*`, the same damping at 1 mm) the force is
+continuous there, but the force estimate recovers no faster (README, *Interaction in task
+space*; ``examples/contact_laws.py``), so the scenario keeps the simpler law.
 
 ``push``: the tool holds a set-point; a person pushes it with 10 N horizontally (raised-cosine
 ramps of 0.3 s, held 1.5 s); the arm yields :math:`F/K_d` = 2 cm and returns.

@@ -1,0 +1,92 @@
+# /// script
+# dependencies = ["arbitrary-time"]
+# ///
+"""press_slide_release with the plane's two contact laws, judged by the paper's contact metrics.
+
+Kelvin–Voigt (the scenario's surface, k d + c ḋ) steps the force by c ḋ at the touch;
+Hunt–Crossley, k d (1 + α ḋ) with α = c / F* (the same damping at the pressing depth F*/k),
+starts from zero. For each law and robot this prints the force-estimate recovery after the
+touch and the lift-off (the report's ``force_error_recovery_s``), the force step over the two
+samples around the touch, the peak force error in the 0.5 s before lift-off, the s_ec
+excursion after the touch, the contact force's deviation from its target while judged, the
+peak αo and the verdicts of the force and s_ec claims. ``--approach-extra S`` lengthens the
+approach by S seconds (a slower touch; the later phases shift by S). Each run simulates 9 s
+(plus S) at h = 1e-4 s, a few minutes each.
+
+    python examples/contact_laws.py [--robots panda ur5] [--approach-extra 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from arbitrary_time import metrics
+from arbitrary_time.paper import claims
+from arbitrary_time.paper.contact import (
+    force_error_through_inertia,
+    normal_forces,
+    recovery_times,
+)
+from arbitrary_time.scenarios import (
+    PRESS_PHASES,
+    SURFACE_DAMPING,
+    TARGET_FORCE,
+    scenario_config,
+)
+from arbitrary_time.simulation import simulate
+
+LAWS = {"kelvin_voigt": {"law": "kelvin_voigt"},
+        "hunt_crossley": {"law": "hunt_crossley", "dissipation": SURFACE_DAMPING / TARGET_FORCE,
+                          "exponent": 1.0}}
+BEFORE_LIFT = 0.5  # [s] window before lift-off in which the force error's peak is reported
+
+
+def config(robot: str, law: str, extra: float):
+    """press_slide_release on ``robot`` with the plane ``law``, approach longer by ``extra`` s."""
+    base = scenario_config("press_slide_release", robot)
+    times = [t if i < 2 else t + extra for i, t in enumerate(base.reference_params["times"])]
+    return dataclasses.replace(
+        base, duration=base.duration + extra,
+        environment_params={**base.environment_params, **LAWS[law]},
+        reference_params={**base.reference_params, "times": times})
+
+
+def measure(robot: str, law: str, extra: float) -> dict:
+    """The contact metrics of one run."""
+    result = simulate(config(robot, law, extra))
+    t, f = result["t"], normal_forces(result)[0]
+    a, b = PRESS_PHASES.judged_window()
+    judged = (t >= a + extra) & (t <= b + extra)
+    switches = metrics.switch_times(result)
+    touch = int(np.searchsorted(t, switches[0]))
+    speed = -np.gradient(result["x_tool"][:, 2], t)[touch]
+    before = (t >= switches[-1] - BEFORE_LIFT) & (t < switches[-1])
+    verdicts = {q: claims.settling_claim(q, "", "", robot, result, q)["pass"]
+                for q in ("force_error", "s_ec")}
+    return {"robot": robot, "law": law, "touch speed": f"{1e3 * speed:.1f} mm/s",
+            "force step": f"{f[touch + 1] - f[touch - 1]:.3g} N",
+            "recovery": ", ".join("> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
+                                  for x in recovery_times(result)),
+            "pre-lift peak": f"{metrics.error_norm(result, 'force_error')[before].max():.3g} N m",
+            "s_ec at touch": f"{force_error_through_inertia(result, robot)[0]:.3g} rad/s",
+            "|f - F*|": f"{np.abs(f[judged] - TARGET_FORCE).max():.2g} N",
+            "peak alpha_o": f"{result['alpha_o'].max():.3g}",
+            "force claim": verdicts["force_error"], "s_ec claim": verdicts["s_ec"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", nargs="+", default=["panda", "ur5"])
+    parser.add_argument("--approach-extra", type=float, default=0.0, metavar="S")
+    args = parser.parse_args()
+    for robot in args.robots:
+        for law in LAWS:
+            row = measure(robot, law, args.approach_extra)
+            print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()
