@@ -27,9 +27,11 @@ from .exceptions import (
 from .naming import printable
 from .progress import ProgressBar, compile_notice
 from .study import command as study_command
+from .sweep import command as sweep_command
 from .termination import signals_as_interrupts
 
-SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study")
+SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study",
+               "sweep", "certify")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -194,6 +196,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     export.add_parser(sub, _Formatter)
     plotting.add_parser(sub, _Formatter)
+    sweep_command.add_sweep_parser(sub, _Formatter)
+    sweep_command.add_certify_parser(sub, _Formatter)
     return parser
 
 
@@ -486,7 +490,8 @@ def _folders(paths) -> list[str]:
 
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
             "replay": _cmd_replay, "export": export.run, "plot": plotting.run,
-            "study": study_command.run}
+            "study": study_command.run, "sweep": sweep_command.cmd_sweep,
+            "certify": sweep_command.cmd_certify}
 
 
 def _normalize(argv: list[str]) -> list[str]:

@@ -263,27 +263,37 @@ def load_config_file(path: str | Path, base: SimulationConfig | None = None) -> 
         raise ConfigError("invalid configuration file: nested too deeply", str(path)) from exc
     if not isinstance(data, dict):
         raise ConfigError("the configuration must be a table of keys", str(path))
+    return config_from_table(data, path.parent, str(path), base=base)
+
+
+def config_from_table(data: dict[str, Any], folder: Path, where: str,
+                      base: SimulationConfig | None = None) -> SimulationConfig:
+    """A SimulationConfig from a table of keys read from a file in ``folder``.
+
+    A relative ``robot`` path, ``package_dirs`` entry or ``reference_params.path`` is resolved
+    against ``folder``; errors name ``where`` (the file or table).
+    """
     robot = data.get("robot")
     if isinstance(robot, str) and (robot.endswith(".urdf") or "/" in robot):
         if not Path(robot).is_absolute():
-            data["robot"] = os.path.abspath(path.parent / robot)
+            data["robot"] = os.path.abspath(folder / robot)
     dirs = data.get("package_dirs")
     if isinstance(dirs, list):
-        data["package_dirs"] = [os.path.abspath(path.parent / d) if isinstance(d, str) else d
+        data["package_dirs"] = [os.path.abspath(folder / d) if isinstance(d, str) else d
                                 for d in dirs]
     plant = data.get("plant")
     if isinstance(plant, dict) and isinstance(plant.get("urdf"), str) and \
             (plant["urdf"].endswith(".urdf") or "/" in plant["urdf"]) and \
             not Path(plant["urdf"]).is_absolute():
-        plant["urdf"] = str((path.parent / plant["urdf"]).resolve())
+        plant["urdf"] = str((folder / plant["urdf"]).resolve())
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():
-        ref["path"] = os.path.abspath(path.parent / ref["path"])
+        ref["path"] = os.path.abspath(folder / ref["path"])
     try:
         return SimulationConfig.from_mapping(data, base=base)
     except ConfigError as exc:
-        exc.where = f"{path}: {exc.where}"
+        exc.where = f"{where}: {exc.where}"
         exc.args = (f"{exc.what} ({exc.where})",)
         raise
 

@@ -130,29 +130,17 @@ def sweep_metrics(plan: Plan, outputs: Mapping[str, RunOutput],
             row[quantity] = {k: m.get(k) for k in SWEEP_FIELDS}
         samples.append(row)
     params = outputs[sweep_job_name(0)].metadata["controller"]["params"]
-    t_ec = float(params["T_ec1"] + params["T_ec2"])
-    t_ec2 = float(params["T_ec2"])
     t_o2 = float(outputs[sweep_job_name(0)].metadata["observer"]["params"]["T_o2"])
+    bounds = C.Bounds(float(params["T_ec1"] + params["T_ec2"]), float(params["T_ec2"]), t_o2)
     lo, hi = _joint_range("twolink")
     info = {"seed": plan.sweep_seed, "samples": len(samples), "horizon_s": plan.sweep_duration,
             "q0_low": lo, "q0_high": hi,
-            "generator": "numpy.random.default_rng(seed); RobotModel.random_configuration",
+            "generator": "a sweep spec's uniform sample axis, numpy.random.default_rng(seed)",
             "rows": samples}
-    section = "Initial-condition sweep"
-    claims = [
-        C.aggregate_claim("sweep.e1_max", section, "max over q(0) of e1's settling time "
-                          "within T_ec1 + T_ec2", [r["e1"]["measured_s"] for r in samples],
-                          t_ec, "T_ec1 + T_ec2", "e1"),
-        C.aggregate_claim("sweep.s_ec_max", section, "max over q(0) of s_ec's settling time "
-                          "within T_ec2 (the bound for any q(0))",
-                          [r["s_ec"]["measured_s"] for r in samples], t_ec2, "T_ec2", "s_ec"),
-        C.count_claim("sweep.s_ec_each", section, "every sample's s_ec within its own "
-                      "Lemma-1 bound", [r["s_ec"]["pass"] for r in samples]),
-        C.aggregate_claim("sweep.force_error_max", section, "max over q(0) of the force "
-                          "error's settling time within T_o2",
-                          [r["force_error"]["measured_s"] for r in samples], t_o2, "T_o2",
-                          "force_error"),
-    ]
+    judged = [{"status": r["status"],
+               **{q: {"settling_s": r[q]["measured_s"], "pass": r[q]["pass"]}
+                  for q in ("e1", "s_ec", "force_error")}} for r in samples]
+    claims = C.ic_claims(judged, bounds, "Initial-condition sweep")
     return info, claims
 
 

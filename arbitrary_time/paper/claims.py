@@ -14,10 +14,13 @@ switch, and report the largest error inside those windows separately.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+import dataclasses
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..config import SimulationConfig
+from ..exceptions import ConfigError
 from ..metrics import (
     BANDS,
     bound_for,
@@ -181,3 +184,64 @@ def count_claim(claim_id: str, section: str, text: str,
     return {"id": claim_id, "section": section, "text": text, "kind": "count",
             "samples": len(passes), "passed_samples": int(sum(passes)),
             "pass": bool(all(passes))}
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """The designed bounds of one tuning [s]: T_ec1 + T_ec2, T_ec2 and T_o2."""
+
+    t_ec: float
+    t_ec2: float
+    t_o2: float | None
+
+    @classmethod
+    def of(cls, config: SimulationConfig) -> "Bounds":
+        """The bounds of a configuration's arbitrary-time controller (and observer)."""
+        from ..controllers.arbitrary_time_smc import ArbitraryTimeSMCParams
+        from ..observers.arbitrary_time import ArbitraryTimeParams
+
+        if config.controller != "arbitrary_time":
+            raise ConfigError("a certificate judges the arbitrary-time controller's bounds; "
+                              f"the spec uses {config.controller!r}", "base.controller")
+        p = ArbitraryTimeSMCParams.from_mapping(config.controller_params).to_dict()
+        t_o2 = None
+        if config.observer == "arbitrary_time":
+            o = ArbitraryTimeParams.from_mapping(config.observer_params).to_dict()
+            t_o2 = float(o["T_o2"])
+        return cls(float(p["T_ec1"] + p["T_ec2"]), float(p["T_ec2"]), t_o2)
+
+
+def ic_claims(rows: Sequence[Mapping[str, Any]], bounds: Bounds,
+              section: str = "Initial-condition sweep") -> list[dict[str, Any]]:
+    """The claims of an initial-condition sweep (``atc-sim paper`` and ``certify``).
+
+    Args:
+        rows: one dict per start with ``status`` and, per quantity (``e1``, ``s_ec``,
+            ``force_error``), a dict holding ``settling_s`` (None: not settled) and ``pass``
+            (within its own bound).
+        bounds: the tuning's designed bounds.
+        section: the claims' section label.
+    """
+    def values(q: str) -> list[float | None]:
+        return [None if r["status"] == "failed" else (r.get(q) or {}).get("settling_s")
+                for r in rows]
+
+    def passes(q: str) -> list[bool]:
+        return [bool((r.get(q) or {}).get("pass")) for r in rows]
+
+    out = [
+        aggregate_claim("sweep.e1_max", section, "max over q(0) of e1's settling time "
+                          "within T_ec1 + T_ec2", values("e1"), bounds.t_ec, "T_ec1 + T_ec2",
+                          "e1"),
+        aggregate_claim("sweep.s_ec_max", section, "max over q(0) of s_ec's settling time "
+                          "within T_ec2 (the bound for any q(0))", values("s_ec"),
+                          bounds.t_ec2, "T_ec2", "s_ec"),
+        count_claim("sweep.s_ec_each", section, "every sample's s_ec within its own "
+                      "Lemma-1 bound", passes("s_ec")),
+    ]
+    if bounds.t_o2 is not None:
+        out.append(aggregate_claim("sweep.force_error_max", section, "max over q(0) of the "
+                                     "force error's settling time within T_o2",
+                                     values("force_error"), bounds.t_o2, "T_o2",
+                                     "force_error"))
+    return out

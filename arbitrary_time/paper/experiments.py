@@ -3,9 +3,10 @@
 Each run is a :class:`Job` (a name and a :class:`~arbitrary_time.config.SimulationConfig`).
 :func:`run_jobs` spreads the jobs over worker processes
 (:class:`concurrent.futures.ProcessPoolExecutor`; ``fork`` where available, so a caller's
-script needs no ``__main__`` guard, else ``spawn``). Each worker calls
-:func:`~arbitrary_time.simulation.simulate` and sends back the recorded arrays as a
-:class:`RunOutput`.
+script needs no ``__main__`` guard, else ``spawn``). Each worker calls the work function of
+``atc-sim sweep`` (:func:`~arbitrary_time.sweep.runs.execute_run`) and sends back the recorded
+arrays as a :class:`RunOutput`; the initial-condition sweep is a sweep spec
+(:func:`sweep_spec`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ import numpy as np
 
 from ..config import SimulationConfig
 from ..controllers import CONTROLLERS
-from ..exceptions import SimulationDiverged
-from ..model import load_robot
+from ..exceptions import SimulationError
 from ..results import SimulationResult
-from ..simulation import simulate
+from ..sweep.runs import RunTask, execute_run
+from ..sweep.spec import SweepSpec, parse_spec
 
 Progress = Callable[[str, float], None]
 
@@ -138,11 +139,20 @@ def rho_job_name(rho: float) -> str:
     return f"rho_1/{round(1 / rho)}"
 
 
+def sweep_spec(plan: Plan) -> SweepSpec:
+    """The initial-condition sweep as a sweep spec (the machinery of ``atc-sim sweep``):
+    the paper experiment from q(0) drawn uniformly within the 2-link joint ranges.
+    """
+    return parse_spec({
+        "sweep": {"name": "paper-ic-sweep", "seed": plan.sweep_seed, "keep": list(SWEEP_KEYS)},
+        "base": paper_config(plan.sweep_duration).to_dict(),
+        "axis": [{"sample": "uniform", "samples": plan.sweep_samples,
+                  "ranges": {"q0": "joint_limits"}}]})
+
+
 def sweep_initial_conditions(plan: Plan) -> np.ndarray:
-    """q(0) drawn uniformly within the 2-link joint ranges, shape (samples, nq) [rad]."""
-    model = load_robot("twolink")
-    rng = np.random.default_rng(plan.sweep_seed)
-    return np.array([model.random_configuration(rng) for _ in range(plan.sweep_samples)])
+    """The sweep's q(0), shape (samples, nq) [rad]."""
+    return np.array([p.config.q0 for p in sweep_spec(plan).points])
 
 
 def sweep_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
@@ -217,22 +227,23 @@ def job_steps(job: Job) -> int:
 
 
 def run_job(job: Job, counter: _StepCounter | None = None) -> RunOutput:
-    """Run one job (in a worker process); a diverged run returns the steps before it.
+    """Run one job (in a worker process) with the sweep's work function; a diverged run
+    returns the steps before it.
 
     Args:
         job: the run.
         counter: progress callback counting the steps done (default: one adding to the
             worker's shared counter, set by the pool initializer).
+
+    Raises:
+        SimulationError: the run failed otherwise (its error is named).
     """
-    start = time.perf_counter()
-    try:
-        result = simulate(job.config, progress=counter or _StepCounter(_WORKER_COUNTER))
-    except SimulationDiverged as exc:
-        result = exc.result
-    keys = job.keep or tuple(result.keys())
-    arrays = {k: np.array(result[k]) for k in keys if k in result}
-    return RunOutput(job.name, arrays, result.metadata, result.status,
-                     time.perf_counter() - start)
+    task = RunTask(job.name, 0, {}, job.config.to_dict(), job.keep)
+    outcome = execute_run(task, progress=counter or _StepCounter(_WORKER_COUNTER))
+    if outcome.arrays is None:
+        raise SimulationError(f"run {job.name} failed: {outcome.error}", job.name)
+    return RunOutput(job.name, outcome.arrays, outcome.metadata or {},
+                     outcome.result_status or "completed", outcome.wall_time_s)
 
 
 def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = None,

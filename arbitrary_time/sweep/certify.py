@@ -1,0 +1,271 @@
+"""``atc-sim certify``: the settling-time claim over many random starts, judged like the paper.
+
+The paper's central claim is that e1 settles within T_ec1 + T_ec2 and s_ec within its
+Lemma-1 bound T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2)) (so within T_ec2) from *any* initial
+condition. A certificate runs a sweep spec whose axis draws the starts (shipped:
+``specs/certify_twolink.toml``, 1000 starts, and ``specs/certify_panda.toml``, 100 starts),
+and judges with the same claims as ``atc-sim paper``'s initial-condition sweep
+(:func:`arbitrary_time.paper.claims.ic_claims`):
+
+- ``e1_max``: the largest settling time of e1 over the starts is within T_ec1 + T_ec2;
+- ``s_ec_max``: the largest settling time of s_ec is within T_ec2 (its bound for any start);
+- ``s_ec_each``: every start's s_ec settles within its own Lemma-1 bound (fraction inside);
+- ``force_error_max``: the force error's largest settling time against T_o2, reported but
+  not part of the verdict (the certificate is about the controller's claim).
+
+A run that diverged, failed or never settled counts as outside. The worst start of e1 and of
+s_ec is re-run with every signal recorded into ``DIR/worst/<quantity>/`` (a normal run folder:
+``atc-sim replay`` shows it, ``atc-sim run --config .../config.toml`` repeats it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..config import to_toml
+from ..exceptions import ConfigError, SimulationDiverged
+from ..files import atomic_write
+from ..paper.claims import Bounds, ic_claims
+from .runner import run_sweep
+from .spec import SweepSpec, parse_spec
+from .summary import _save
+
+SPECS_DIR = Path(__file__).resolve().parent / "specs"
+ROBOTS = ("twolink", "panda")
+JUDGED = ("e1_max", "s_ec_max", "s_ec_each")
+
+
+def shipped_spec(robot: str) -> Path:
+    """The certificate spec shipped for ``robot`` (``twolink`` or ``panda``)."""
+    if robot not in ROBOTS:
+        raise ConfigError(f"no shipped certificate for {robot!r}; choose from "
+                          f"{', '.join(ROBOTS)} or give --spec", "--robot")
+    return SPECS_DIR / f"certify_{robot}.toml"
+
+
+def certificate_spec(path: Path, samples: int | None = None) -> SweepSpec:
+    """Load a certificate spec, optionally with its sample axis cut to ``samples`` starts.
+
+    Uniform samples are drawn row by row, so the first N starts of the full certificate are
+    the N starts of a reduced one (their stored runs are shared).
+    """
+    from .spec import load_spec
+
+    if samples is None:
+        return load_spec(path)
+    if samples < 1:
+        raise ConfigError(f"--samples {samples}; expected >= 1", "--samples")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the certificate spec: {exc}", str(path)) from exc
+    sampled = [a for a in data.get("axis", []) if isinstance(a, dict) and "sample" in a]
+    if len(sampled) != 1:
+        raise ConfigError("--samples needs a spec with exactly one sample axis", str(path))
+    sampled[0]["samples"] = samples
+    try:
+        return parse_spec(data, folder=path.parent, source=str(path))
+    except ConfigError as exc:
+        raise ConfigError(exc.what, f"{path}: {exc.where}") from None
+
+
+# --------------------------------------------------------------------------------------------
+def worst_index(rows: Sequence[Mapping[str, Any]], quantity: str) -> int | None:
+    """The start farthest from its bound: a failed or unsettled one first, else the largest
+    settling time / bound.
+    """
+    def badness(r: Mapping[str, Any]) -> float:
+        m = r.get(quantity) or {}
+        if r["status"] == "failed" or m.get("settling_s") is None:
+            return math.inf
+        bound = m.get("bound_s")
+        return m["settling_s"] / bound if bound else m["settling_s"]
+
+    if not rows:
+        return None
+    scores = [badness(r) for r in rows]
+    return max(range(len(rows)), key=lambda i: (scores[i], -i))
+
+
+# --------------------------------------------------------------------------------------------
+def judge(spec: SweepSpec, records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The certificate of a finished sweep: claims, fractions inside, worst starts."""
+    bounds = {Bounds.of(p.config) for p in spec.points}
+    if len(bounds) != 1:
+        raise ConfigError("a certificate judges one tuning; the spec's axes change the "
+                          "controller's or observer's bounds", "axis")
+    (bound,) = bounds
+    rows = [{"status": r["status"], **r.get("metrics", {})} for r in records]
+    claims = ic_claims(rows, bound)
+    for c in claims:
+        c["judged"] = c["id"].split(".", 1)[1] in JUDGED
+    n = len(rows)
+    inside = {q: sum(bool((r.get(q) or {}).get("pass")) for r in rows)
+              for q in ("e1", "s_ec", "force_error")}
+    worst = {}
+    for q in ("e1", "s_ec"):
+        i = worst_index(rows, q)
+        if i is not None:
+            rec = records[i]
+            worst[q] = {"index": rec["index"], "run_id": rec["run_id"], "values": rec["values"],
+                        "status": rec["status"], "error": rec["error"],
+                        "settling_s": (rec.get("metrics", {}).get(q) or {}).get("settling_s"),
+                        "bound_s": (rec.get("metrics", {}).get(q) or {}).get("bound_s")}
+    return {"schema": "arbitrary-time/certificate", "schema_version": 1,
+            "name": spec.name, "spec": spec.source, "robot": spec.base.robot,
+            "starts": n, "horizon_s": spec.base.duration,
+            "bounds": dataclasses.asdict(bound),
+            "status_counts": {s: sum(r["status"] == s for r in rows)
+                              for s in ("completed", "diverged", "failed")},
+            "inside": inside, "fraction_inside": {q: (v / n if n else None)
+                                                  for q, v in inside.items()},
+            "claims": claims, "worst": worst,
+            "passed": bool(n) and all(c["pass"] for c in claims if c["judged"])}
+
+
+def save_worst(spec: SweepSpec, certificate: dict[str, Any], out: Path) -> None:
+    """Re-run each worst start with every signal recorded into ``out/worst/<quantity>/``.
+
+    A start that is the worst of both quantities is re-run once.
+    """
+    from ..simulation import simulate
+
+    by_index = {p.index: p for p in spec.points}
+    done: dict[int, str] = {}
+    for q, w in certificate["worst"].items():
+        if w["index"] in done:  # the same start is the worst of both
+            w["replay"] = done[w["index"]]
+            continue
+        config = by_index[w["index"]].config.replace(record_every=0)
+        folder = out / "worst" / q
+        try:
+            result = simulate(config)
+        except SimulationDiverged as exc:
+            result = exc.result
+        except Exception as exc:  # the failure is recorded in the certificate
+            w["replay"] = None
+            w["replay_error"] = f"{type(exc).__name__}: {exc}"
+            continue
+        result.save(folder, extra={"config.toml": to_toml(config).encode()})
+        w["replay"] = done[w["index"]] = str(folder)
+
+
+def run_certificate(spec: SweepSpec, out: Path, executor, *, progress: bool = True,
+                    retry_failed: bool = False) -> dict[str, Any]:
+    """Run (or resume) the certificate's sweep, judge it and write its files into ``out``.
+
+    Writes ``certificate.json``, ``certificate.md``, ``certificate.png``, the sweep's
+    ``summary.csv`` and ``runs/``, and ``worst/``. Returns the certificate.
+    """
+    report = run_sweep(spec, out, executor, progress=progress, retry_failed=retry_failed)
+    certificate = judge(spec, report.records)
+    certificate["wall_time_s"] = round(report.wall_time_s, 1)
+    certificate["executor"] = report.executor
+    certificate["executed"], certificate["stored_earlier"] = report.executed, report.skipped
+    save_worst(spec, certificate, out)
+    certificate["figure"] = _save(certificate_figure(certificate, report.records),
+                                  out / "certificate.png").name
+    text = json.dumps(certificate, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    atomic_write(out / "certificate.json", text)
+    atomic_write(out / "certificate.md", format_certificate(certificate) + "\n")
+    return certificate
+
+
+# --------------------------------------------------------------------------------------------
+def _verdict(claim: Mapping[str, Any]) -> str:
+    return "PASS" if claim["pass"] else "FAIL"
+
+
+def format_certificate(cert: Mapping[str, Any]) -> str:
+    """The certificate as a few lines of text (also ``certificate.md``)."""
+    n = cert["starts"]
+    counts = cert["status_counts"]
+    lines = [f"certificate {cert['name']}: {cert['robot']}, {n} starts, horizon "
+             f"{cert['horizon_s']:g} s ({counts['completed']} completed, {counts['diverged']} "
+             f"diverged, {counts['failed']} failed)", ""]
+    claims = {c["id"].split(".", 1)[1]: c for c in cert["claims"]}
+    for q, label in (("e1", "e1"), ("s_ec", "s_ec"), ("force_error", "force error")):
+        agg = claims.get(f"{q}_max")
+        if agg is None:
+            continue
+        worst = "not settled in every start" if agg["measured_s"] is None \
+            else f"{agg['measured_s']:.3f} s"
+        judged = "" if agg["judged"] else " (reported, not judged)"
+        lines.append(f"- {label}: worst settling time {worst} against {agg['bound_name']} = "
+                     f"{agg['bound_s']:g} s: {_verdict(agg)}{judged}")
+        each = claims.get(f"{q}_each")
+        frac = cert["fraction_inside"][q]
+        bound_text = "its Lemma-1 bound" if q == "s_ec" else agg["bound_name"]
+        if each is not None:
+            lines.append(f"  inside {bound_text}: {each['passed_samples']} of {n} starts "
+                         f"({100 * frac:.1f} %): {_verdict(each)}")
+        elif frac is not None:
+            lines.append(f"  inside {bound_text}: {cert['inside'][q]} of {n} "
+                         f"({100 * frac:.1f} %)")
+    for q, w in cert["worst"].items():
+        q0 = w["values"].get("q0")
+        where = f" -> {w['replay']}" if w.get("replay") else ""
+        settled = "not settled" if w["settling_s"] is None else f"{w['settling_s']:.3f} s"
+        lines.append(f"- worst start for {q}: run {w['index']} ({w['run_id']}), "
+                     f"{settled}, q0 = {_fmt(q0)}{where}")
+    lines += ["", "certificate HOLDS" if cert["passed"] else "certificate FAILS"]
+    return "\n".join(lines)
+
+
+def _fmt(q0: Any) -> str:
+    if isinstance(q0, list):
+        return "[" + ", ".join(f"{x:.4f}" for x in q0) + "]"
+    return str(q0)
+
+
+def certificate_figure(cert: Mapping[str, Any], records: Sequence[Mapping[str, Any]]):
+    """(a) e1's settling times against T_ec1 + T_ec2; (b) each start's s_ec settling time
+    against its own Lemma-1 bound (a start passes below the diagonal).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    def column(q: str, field: str) -> np.ndarray:
+        return np.array([math.nan if (r.get("metrics", {}).get(q) or {}).get(field) is None
+                         else float(r["metrics"][q][field]) for r in records])
+
+    n = cert["starts"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    e1 = column("e1", "settling_s")
+    t_ec = cert["bounds"]["t_ec"]
+    finite = e1[np.isfinite(e1)]
+    a.hist(finite, bins=min(60, max(10, int(np.sqrt(max(1, finite.size))))), color="tab:blue")
+    a.axvline(t_ec, color="tab:red", lw=2, label=f"bound T_ec1 + T_ec2 = {t_ec:g} s")
+    a.set_xlim(0, max(t_ec * 1.05, float(np.max(finite)) * 1.05 if finite.size else t_ec))
+    a.set_xlabel("settling time of e1 into 1e-3 rad [s]")
+    a.set_ylabel("starts")
+    a.set_title(f"e1: worst {np.max(finite):.3f} s, {cert['inside']['e1']} / {n} inside"
+                if finite.size else "e1: nothing settled")
+    a.legend(loc="upper right")
+    s, bound = column("s_ec", "settling_s"), column("s_ec", "bound_s")
+    ok = np.isfinite(s) & np.isfinite(bound)
+    inside = ok & (s <= bound)
+    b.scatter(bound[inside], s[inside], s=8, color="tab:green", label="inside its bound")
+    b.scatter(bound[ok & ~inside], s[ok & ~inside], s=18, color="tab:red", marker="x",
+              label="outside its bound")
+    lim = [0, cert["bounds"]["t_ec2"] * 1.05]
+    b.plot(lim, lim, "k--", lw=1, label="settling = Lemma-1 bound")
+    b.axhline(cert["bounds"]["t_ec2"], color="tab:red", lw=1, label="T_ec2 (any start)")
+    b.set_xlabel("Lemma-1 bound T_ec2 (1 − exp(−‖s_ec(0)‖^ρ)) [s]")
+    b.set_ylabel("settling time of s_ec into 1e-3 [s]")
+    unsettled = int(np.sum(~np.isfinite(s)))
+    b.set_title(f"s_ec: {cert['inside']['s_ec']} / {n} inside their bound"
+                + (f", {unsettled} unsettled" if unsettled else ""))
+    b.legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"{cert['name']}: {n} random starts, "
+                 f"{'HOLDS' if cert['passed'] else 'FAILS'}")
+    return fig
+
