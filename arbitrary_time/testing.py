@@ -2,13 +2,16 @@
 
 Block cases drawn from the registries (the contract and twin tests take their cases from
 here, so a newly registered block is covered without editing a test) and fault injection
-into a running simulation (``Simulator.run(faults=[Fault(...)])``).
+into a running simulation (``Simulator.run(faults=[Fault(...)])``), and the special files
+(FIFO, ``/dev/zero``, folder, symlink loop, sparse huge file) that every reader must refuse.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .exceptions import ConfigError
@@ -92,3 +95,28 @@ class FaultInjector:
         fault = self._at.get(k)
         if fault is not None and fault.target == "tau_ext":
             self._targets[fault.target][fault.index] = fault.value
+
+
+SPECIAL_FILE_KINDS = ("fifo", "dev_zero", "folder", "loop")
+
+
+def make_special_file(path: Path, kind: str) -> Path:
+    """Create ``path`` as a special file of one of :data:`SPECIAL_FILE_KINDS` or ``"huge"``.
+
+    ``"huge"`` is a sparse 1 TiB regular file (it takes no disk); ``"loop"`` a symlink to
+    itself.
+    """
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "dev_zero":
+        path.symlink_to("/dev/zero")
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "loop":
+        path.symlink_to(path.name)
+    elif kind == "huge":
+        path.write_bytes(b"")
+        os.truncate(path, 2**40)
+    else:
+        raise ValueError(f"unknown special file kind {kind!r}")
+    return path

@@ -27,6 +27,7 @@ from arbitrary_time.exceptions import (
     EXIT_TERMINATED,
 )
 from arbitrary_time.naming import default_output_dir, file_name_part, printable
+from arbitrary_time.testing import SPECIAL_FILE_KINDS, make_special_file
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--duration", "0.02", "--quiet"]
@@ -109,19 +110,10 @@ def test_error_messages_escape_untrusted_text(tmp_path: Path, capsys) -> None:
 
 # --- 2. special files for every file the toolkit reads ------------------------------------------
 def special_file(directory: Path, kind: str, name: str) -> Path:
-    path = directory / name
-    if kind == "fifo":
-        os.mkfifo(path)
-    elif kind == "dev_zero":
-        path.symlink_to("/dev/zero")
-    elif kind == "folder":
-        path.mkdir()
-    elif kind == "loop":
-        path.symlink_to(path.name)
-    return path
+    return make_special_file(directory / name, kind)
 
 
-KINDS = ["fifo", "dev_zero", "folder", "loop"]
+KINDS = list(SPECIAL_FILE_KINDS)
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -35,6 +35,7 @@ from arbitrary_time.results import (
     STATUSES,
     SimulationResult,
 )
+from arbitrary_time.testing import SPECIAL_FILE_KINDS, make_special_file
 
 N = 40
 Variant = tuple[str, bytes, bytes]
@@ -721,23 +722,14 @@ def test_load_refuses_missing_and_special_paths(tmp_path: Path, saved: Path,
 
 
 @pytest.mark.parametrize("name", [RESULT_FILE, METADATA_FILE])
-@pytest.mark.parametrize("kind", ["fifo", "dev_zero", "folder", "symlink_loop", "huge"])
+@pytest.mark.parametrize("kind", [*SPECIAL_FILE_KINDS, "huge"])
 def test_special_files_in_a_result_are_refused(saved: Path, name: str, kind: str,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """A FIFO never blocks, /dev/zero is never read, a folder or loop is bad input (3)."""
     path = saved / name
     path.unlink()
-    if kind == "fifo":
-        os.mkfifo(path)
-    elif kind == "dev_zero":
-        path.symlink_to("/dev/zero")
-    elif kind == "folder":
-        path.mkdir()
-    elif kind == "symlink_loop":
-        path.symlink_to(path.name)
-    else:
-        path.write_bytes(b"")
-        os.truncate(path, 2**40)  # sparse: a terabyte that takes no disk
+    make_special_file(path, kind)
+    if kind == "huge":
         monkeypatch.setattr(results, "MAX_RESULT_BYTES", 2**30)
     with pytest.raises(CorruptResultError) as info:
         SimulationResult.load(saved)
