@@ -189,7 +189,35 @@ def atomic_write(path: str | Path, data: bytes | str) -> Path:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise _io_error("write the file", exc, path) from exc
+    _remove_dead_temporaries(path)
     return path
+
+
+def _remove_dead_temporaries(path: Path) -> None:
+    """Delete the temporary siblings of ``path`` left by writers that were killed (kill -9).
+
+    A temporary name carries its writer's process id; one whose process no longer exists can
+    never be renamed into place. Those of live processes (a concurrent writer) are kept.
+    """
+    prefix = f".{path.name[:200]}."
+    pattern = re.compile(re.escape(prefix) + r"(\d+)\.[0-9a-f]{8}\.tmp")
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(path.parent):
+            match = pattern.fullmatch(entry.name)
+            if match and not _process_alive(int(match.group(1))):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+
+
+def _process_alive(pid: int) -> bool:
+    """Whether a process with this id exists (signal 0 checks without sending anything)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
 
 
 def _exchange(a: Path, b: Path) -> bool:
