@@ -13,9 +13,17 @@ Needs ``apt-get install -y chromium``; skipped when /usr/bin/chromium is missing
 
 from __future__ import annotations
 
+import base64
+import contextlib
 import html
+import json
+import os
+import select
+import signal
 import subprocess
+import sys
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -77,13 +85,33 @@ BENIGN_CONSOLE = ("GPU stall due to ReadPixels", "THREE.ColladaLoader: File vers
 THIRDPARTY = Path(__file__).parent / "urdf_thirdparty" / "pybullet"
 
 
+def run_chromium(profile: Path, args: list[str]) -> subprocess.CompletedProcess:
+    """One headless chromium command; a launch that hangs past LAUNCH_TIMEOUT is retried once.
+
+    A hung launch (chromium itself stuck: seen once on a loaded CI machine) is killed with all
+    its child processes and run again on a fresh profile; a second hang fails the test.
+    """
+    for attempt, folder in enumerate((profile, profile.with_name(profile.name + "-again"))):
+        proc = subprocess.Popen([str(CHROMIUM), *FLAGS, f"--user-data-dir={folder}", *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        try:
+            stdout, stderr = proc.communicate(timeout=LAUNCH_TIMEOUT)
+            return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            if attempt:
+                raise
+            warnings.warn(f"chromium hung for {LAUNCH_TIMEOUT} s; relaunched once", stacklevel=2)
+    raise AssertionError("unreachable")
+
+
 def console_lines(target: str, out: Path, budget_ms: int) -> tuple[np.ndarray, list[str]]:
     """Pixels as :func:`screenshot`, and the page's console messages (chromium's log)."""
     profile = out.with_suffix(".profile")
-    run = subprocess.run([str(CHROMIUM), *FLAGS, "--enable-logging=stderr", "--v=0",
-                          f"--user-data-dir={profile}", f"--screenshot={out}",
-                          f"--virtual-time-budget={budget_ms}", target],
-                         capture_output=True, text=True, timeout=LAUNCH_TIMEOUT, check=False)
+    run = run_chromium(profile, ["--enable-logging=stderr", "--v=0", f"--screenshot={out}",
+                                 f"--virtual-time-budget={budget_ms}", target])
     assert out.is_file(), f"chromium wrote no screenshot:\n{run.stderr[-2000:]}"
     lines = [ln for ln in run.stderr.splitlines() if ":CONSOLE" in ln]
     return matplotlib.image.imread(out)[..., :3], lines
@@ -96,9 +124,7 @@ def unexpected(lines: list[str], allowed: tuple[str, ...] = ()) -> list[str]:
 
 def page_dom(target: str, out: Path, budget_ms: int) -> str:
     """The page's DOM after ``budget_ms`` of virtual time."""
-    run = subprocess.run([str(CHROMIUM), *FLAGS, f"--user-data-dir={out}", "--dump-dom",
-                          f"--virtual-time-budget={budget_ms}", target],
-                         capture_output=True, text=True, timeout=LAUNCH_TIMEOUT, check=False)
+    run = run_chromium(out, ["--dump-dom", f"--virtual-time-budget={budget_ms}", target])
     return run.stdout
 
 
@@ -138,22 +164,107 @@ def test_html_export_draws_the_arm_and_animates_offline(tmp_path):
     assert changed_pixels(early, late) > MIN_CHANGED_PIXELS  # the animation plays
 
 
+class PipeBrowser:
+    """Chromium driven over its DevTools pipe, in real time (no virtual-time budget).
+
+    The live viewer's page keeps receiving frames, so it is never idle; the command-line
+    ``--virtual-time-budget`` screenshot depends on idle time to advance its clock, and once
+    hung a loaded CI machine for the whole launch timeout. Here the test itself says when to
+    shoot: after the viewer's server has seen the page load the scene. Commands go to
+    chromium's fd 3 and replies come from fd 4, each a JSON object ended by NUL.
+    """
+
+    def __init__(self, profile: Path, log: Path) -> None:
+        to_chromium, self._commands = os.pipe()
+        self._replies, from_chromium = os.pipe()
+        self._log = log.open("w")
+        # a small Python trampoline moves the pipe ends to fds 3 and 4, then becomes chromium
+        trampoline = (f"import os, sys; os.dup2({to_chromium}, 3); os.dup2({from_chromium}, 4); "
+                      "os.execv(sys.argv[1], sys.argv[1:])")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", trampoline, str(CHROMIUM), *FLAGS, "--enable-logging=stderr",
+             "--v=0", f"--user-data-dir={profile}", "--remote-debugging-pipe", "about:blank"],
+            stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log,
+            pass_fds=(to_chromium, from_chromium), start_new_session=True)
+        os.close(to_chromium)
+        os.close(from_chromium)
+        self._buffer = b""
+        self._last_id = 0
+        self.log = log
+        target = self.call("Target.createTarget", url="about:blank", newWindow=True,
+                           width=800, height=600)["targetId"]
+        self.session = self.call("Target.attachToTarget", targetId=target,
+                                 flatten=True)["sessionId"]
+        self.call("Emulation.setDeviceMetricsOverride", session=self.session, width=800,
+                  height=600, deviceScaleFactor=1, mobile=False)
+
+    def call(self, method: str, session: str | None = None, **params) -> dict:
+        """Send one DevTools command and return its result (fails after LAUNCH_TIMEOUT)."""
+        self._last_id += 1
+        message: dict = {"id": self._last_id, "method": method, "params": params}
+        if session is not None:
+            message["sessionId"] = session
+        os.write(self._commands, json.dumps(message).encode() + b"\0")
+        deadline = time.monotonic() + LAUNCH_TIMEOUT
+        while True:
+            while b"\0" in self._buffer:
+                raw, self._buffer = self._buffer.split(b"\0", 1)
+                reply = json.loads(raw)
+                if reply.get("id") == self._last_id:
+                    assert "error" not in reply, f"{method}: {reply['error']}"
+                    return reply["result"]
+            left = deadline - time.monotonic()
+            assert left > 0, f"chromium did not answer {method} in {LAUNCH_TIMEOUT} s"
+            if select.select([self._replies], [], [], left)[0]:
+                chunk = os.read(self._replies, 1 << 20)
+                assert chunk, f"chromium exited:\n{self.log.read_text()[-2000:]}"
+                self._buffer += chunk
+
+    def screenshot(self, out: Path) -> np.ndarray:
+        """RGB pixels (600, 800, 3) in [0, 1] of the page now; the PNG is kept at ``out``."""
+        data = self.call("Page.captureScreenshot", session=self.session, format="png")["data"]
+        out.write_bytes(base64.b64decode(data))
+        return matplotlib.image.imread(out)[..., :3]
+
+    def close(self) -> list[str]:
+        """Quit chromium; returns the pages' console messages (chromium's log)."""
+        try:
+            self.call("Browser.close")
+            self.proc.wait(LAUNCH_TIMEOUT)
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)  # and chromium's helper processes
+            self.proc.wait()
+            self._log.close()
+            os.close(self._commands)
+            os.close(self._replies)
+        return [ln for ln in self.log.read_text().splitlines() if ":CONSOLE" in ln]
+
+
 def test_live_viewer_draws_the_arm_and_moves(tmp_path):
     model = load_robot("twolink")
     t = np.linspace(0.0, 60.0, 6001)
-    q = model.home() + np.c_[0.025 * t, 0.02 * t]  # keeps moving (a quarter turn in 60 s): no
+    q = model.home() + np.c_[0.05 * t, 0.04 * t]  # keeps moving (a quarter turn in 30 s): no
     # two moments look alike, and the camera, which frames the whole motion, stays close
     viewer = LiveViewer(model)
     url = viewer.start()
     player = threading.Thread(target=viewer.play, args=(t, q), daemon=True)
     player.start()
+    browser = PipeBrowser(tmp_path / "live.profile", tmp_path / "chromium.log")
     try:
-        first = screenshot(url, tmp_path / "live_first.png", 1500)
-        second = screenshot(url, tmp_path / "live_second.png", 1500)
+        browser.call("Page.navigate", session=browser.session, url=url)
+        assert viewer.wait_for_viewer(LAUNCH_TIMEOUT), "the page never loaded the scene"
+        time.sleep(0.5)  # [s] a few frames after the scene
+        first = browser.screenshot(tmp_path / "live_first.png")
+        time.sleep(1.5)  # [s] the forearm's tip moves ~0.2 m
+        second = browser.screenshot(tmp_path / "live_second.png")
     finally:
+        lines = browser.close()
         viewer.close()
         player.join(5.0)
     assert not player.is_alive()
+    assert unexpected(lines) == [], "console messages:\n" + "\n".join(lines)
+    assert first.shape == (600, 800, 3)
     assert orange_pixels(first) > MIN_ARM_PIXELS and orange_pixels(second) > MIN_ARM_PIXELS
     assert changed_pixels(first, second) > MIN_CHANGED_PIXELS
 
