@@ -1,7 +1,7 @@
 # /// script
 # dependencies = ["arbitrary-time"]
 # ///
-"""press_slide_release with the plane's two contact laws, judged by the paper's contact metrics.
+"""press_slide_release with the plane's two contact laws and the observer's settling times.
 
 Kelvin–Voigt (the scenario's surface, k d + c ḋ) steps the force by c ḋ at the touch;
 Hunt–Crossley, k d (1 + α ḋ) with α = c / F* (the same damping at the pressing depth F*/k),
@@ -10,11 +10,17 @@ touch and the lift-off (the report's ``force_error_recovery_s``), the force step
 samples around the touch, the peak force error in the 0.5 s before lift-off, the s_ec
 excursion after the touch, the contact force's deviation from its target while judged, the
 peak αo and the verdicts of the force and s_ec claims. ``--approach-extra S`` lengthens the
-approach by S seconds (a slower touch; the later phases shift by S). Each run simulates 9 s
-(plus S) at h = 1e-4 s, a few minutes each.
+approach by S seconds (a slower touch; the later phases shift by S).
 
-    python examples/contact_laws.py [--robots panda ur5] [--approach-extra 3]
+``--observer-times T ...`` runs the task once per T with the observer's designed settling
+times T_o1 = T_o2 = T (the method's own knob; the paper uses 1 s) and adds T and whether the
+first recovery is within it, so that the arbitrary-time promise is measured at a contact
+switch. Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
+
+    python examples/contact_laws.py [--robots panda ur5] [--laws kelvin_voigt hunt_crossley]
+                                    [--approach-extra 3] [--observer-times 1 0.1 0.01]
 """
+
 
 from __future__ import annotations
 
@@ -44,19 +50,24 @@ LAWS = {"kelvin_voigt": {"law": "kelvin_voigt"},
 BEFORE_LIFT = 0.5  # [s] window before lift-off in which the force error's peak is reported
 
 
-def config(robot: str, law: str, extra: float):
-    """press_slide_release on ``robot`` with the plane ``law``, approach longer by ``extra`` s."""
+def config(robot: str, law: str, extra: float, observer_time: float | None = None):
+    """press_slide_release on ``robot`` with the plane ``law``, approach longer by ``extra`` s,
+    and T_o1 = T_o2 = ``observer_time`` [s] (None: the paper's).
+    """
     base = scenario_config("press_slide_release", robot)
     times = [t if i < 2 else t + extra for i, t in enumerate(base.reference_params["times"])]
+    observer = dict(base.observer_params)
+    if observer_time is not None:
+        observer.update(T_o1=observer_time, T_o2=observer_time)
     return dataclasses.replace(
-        base, duration=base.duration + extra,
+        base, duration=base.duration + extra, observer_params=observer,
         environment_params={**base.environment_params, **LAWS[law]},
         reference_params={**base.reference_params, "times": times})
 
 
-def measure(robot: str, law: str, extra: float) -> dict:
+def measure(robot: str, law: str, extra: float, observer_time: float | None = None) -> dict:
     """The contact metrics of one run."""
-    result = simulate(config(robot, law, extra))
+    result = simulate(config(robot, law, extra, observer_time))
     t, f = result["t"], normal_forces(result)[0]
     a, b = PRESS_PHASES.judged_window()
     judged = (t >= a + extra) & (t <= b + extra)
@@ -66,7 +77,12 @@ def measure(robot: str, law: str, extra: float) -> dict:
     before = (t >= switches[-1] - BEFORE_LIFT) & (t < switches[-1])
     verdicts = {q: claims.settling_claim(q, "", "", robot, result, q)["pass"]
                 for q in ("force_error", "s_ec")}
-    return {"robot": robot, "law": law, "touch speed": f"{1e3 * speed:.1f} mm/s",
+    bound = metrics.bound_for(result, "force_error")[0]
+    first = recovery_times(result)[0]
+    return {"robot": robot, "law": law, "T_o": f"{bound:g} s",
+            "first recovery within T_o": first is not None and bound is not None
+            and first <= bound,
+            "touch speed": f"{1e3 * speed:.1f} mm/s",
             "force step": f"{f[touch + 1] - f[touch - 1]:.3g} N",
             "recovery": ", ".join("> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
                                   for x in recovery_times(result)),
@@ -80,12 +96,16 @@ def measure(robot: str, law: str, extra: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["panda", "ur5"])
+    parser.add_argument("--laws", nargs="+", choices=list(LAWS), default=list(LAWS))
     parser.add_argument("--approach-extra", type=float, default=0.0, metavar="S")
+    parser.add_argument("--observer-times", type=float, nargs="+", default=[None],
+                        metavar="T", help="T_o1 = T_o2 [s] of each run (default: the paper's)")
     args = parser.parse_args()
     for robot in args.robots:
-        for law in LAWS:
-            row = measure(robot, law, args.approach_extra)
-            print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
+        for law in args.laws:
+            for observer_time in args.observer_times:
+                row = measure(robot, law, args.approach_extra, observer_time)
+                print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
 
 
 if __name__ == "__main__":

@@ -231,13 +231,27 @@ def test_contact_tasks_are_judged(paper, claims):
     """press_slide_release on panda and ur5: judged by the same claims as every run plus
     the force target and the torque limits; penetration stays within a few millimetres.
     """
-    _, metrics, _ = paper
+    out, metrics, _ = paper
+    report = out.report.read_text()
     for robot in ("panda", "ur5"):
         name = f"{robot}_press_slide_release"
+        assert f"`{name}`: at the touch" in report and "T_o2 is 1 s" in report
         for what in ("e1", "force_error", "s_ec", "contact_force", "torque"):
             assert isinstance(claims[f"{name}.{what}"]["pass"], bool)
         row = next(r for r in metrics["contact"] if r["run"] == name)
         assert row["status"] == "completed"
         assert 0.0 < row["max_penetration_m"] < 5e-3
         assert len(row["switch_times_s"]) == 2  # touch and lift-off
+        assert row["force_error_bound_s"] == 1.0  # the paper's T_o2
     assert "fig_contact" in metrics["figures"]
+
+
+@pytest.mark.parametrize("recovery, said", [(0.077, "inside"), (1.5, "outside"), (None, None)])
+def test_contact_note_compares_the_recovery_with_t_o2(recovery, said):
+    from arbitrary_time.paper.report import _within_bound
+
+    note = _within_bound({"force_error_bound_s": 1.0, "force_error_recovery_s": [recovery]})
+    if said is None:  # the error never came back: nothing to compare
+        assert note == ""
+    else:
+        assert f"T_o2 is 1 s: the recovery is {said} it" in note

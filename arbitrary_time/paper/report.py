@@ -302,6 +302,16 @@ def recovery_ms(x: float | None) -> str:
     return "> 0.4 s" if x is None else f"{1e3 * x:.0f} ms"
 
 
+def _within_bound(r: Mapping[str, Any]) -> str:
+    """How the first recovery compares with the observer's designed settling time T_o2."""
+    bound, first = r.get("force_error_bound_s"), r["force_error_recovery_s"][0]
+    if bound is None or first is None:
+        return ""
+    return (f" (the observer's designed time T_o2 is {bound:g} s: the recovery is "
+            f"{'inside' if first <= bound else 'outside'} it; README, *Interaction in task "
+            f"space*, measures it for shorter T_o)")
+
+
 def _contact(m: Mapping[str, Any]) -> list[str]:
     rows = []
     for r in m.get("contact", []):
@@ -322,7 +332,8 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
              f"lags the stiff contact until the adaptive gain has grown (peak αo "
              f"{_g(r['peak_alpha_o'])}); it is back in its band after "
              f"{recovery_ms(r['force_error_recovery_s'][0])} against a "
-             f"{1e3 * m['conventions']['switch_window_s']:g} ms switch window. Through M⁻¹ the "
+             f"{1e3 * m['conventions']['switch_window_s']:g} ms switch window"
+             f"{_within_bound(r)}. Through M⁻¹ the "
              f"lag moves s_ec by up to {_g(r['s_ec_peak_after_touch'], 'rad/s')} "
              f"(∫M⁻¹(τ_ext − τ̂_ext)dt alone: "
              f"{_g(r['integral_minv_force_error'], 'rad/s')}); the Lemma-1 bound, counted from "
