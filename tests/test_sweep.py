@@ -31,6 +31,7 @@ from arbitrary_time.sweep import (
 )
 from arbitrary_time.sweep.runs import OUTCOME_FILE
 from arbitrary_time.sweep.spec import unit_samples
+from arbitrary_time.sweep.summary import write_parquet
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = {"robot": "twolink", "reference": "paper", "duration": 0.05,
@@ -204,6 +205,9 @@ def test_sweep_stores_resumes_and_redoes_broken_runs(tmp_path):
         table = list(csv.DictReader(fh))
     assert [r["status"] for r in table] == ["completed", "diverged", "completed"]
     assert table[0]["q0[0]"] == "0.3" and table[1]["error"]
+    parquet = pyarrow_parquet().read_table(out / "summary.parquet").to_pylist()
+    assert [r["status"] for r in parquet] == ["completed", "diverged", "completed"]
+    assert parquet[0]["q0[0]"] == 0.3 and parquet[1]["error"] == table[1]["error"]
 
     # resume: nothing to do
     again = run_sweep(spec, out, SerialExecutor(), progress=False)
@@ -224,6 +228,20 @@ def test_sweep_stores_resumes_and_redoes_broken_runs(tmp_path):
     # the diverged run stays an outcome unless asked to retry it
     retry = run_sweep(spec, out, SerialExecutor(), progress=False, retry_failed=True)
     assert (retry.executed, retry.skipped) == (1, 2)
+
+
+def pyarrow_parquet():
+    """pyarrow's Parquet module (the test extra installs it, so that CI writes Parquet)."""
+    return pytest.importorskip("pyarrow.parquet")
+
+
+def test_parquet_keeps_types_and_writes_mixed_columns_as_text(tmp_path):
+    pq = pyarrow_parquet()
+    table = [{"index": 0, "x": 0.5, "source": "levant", "mixed": "urdf", "ok": True},
+             {"index": 1, "x": None, "source": "oracle", "mixed": 2.5, "ok": False}]
+    write_parquet(table, tmp_path / "t.parquet")
+    back = pq.read_table(tmp_path / "t.parquet").to_pylist()
+    assert back == [{**table[0]}, {**table[1], "mixed": "2.5"}]
 
 
 def test_pool_gives_the_same_results_as_one_process(tmp_path):

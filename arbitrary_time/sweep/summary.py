@@ -106,7 +106,7 @@ def write_parquet(table: Sequence[Mapping[str, Any]], path: Path) -> Path | None
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        pq.write_table(pa.table(data), buffer)
+        pq.write_table(pa.table({n: _arrow_column(pa, v) for n, v in data.items()}), buffer)
     except ImportError:
         try:
             import fastparquet  # noqa: F401
@@ -115,6 +115,16 @@ def write_parquet(table: Sequence[Mapping[str, Any]], path: Path) -> Path | None
             return None
         pd.DataFrame(data).to_parquet(buffer, engine="fastparquet")
     return atomic_write(path, buffer.getvalue())
+
+
+def _arrow_column(pa: Any, values: list[Any]) -> Any:
+    """One Arrow column; a column of mixed kinds (e.g. an axis over names and numbers) is
+    written as the CSV's text cells instead of failing the summary.
+    """
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return pa.array([None if v is None else _cell(v) for v in values], type=pa.string())
 
 
 # --------------------------------------------------------------------------------------------
