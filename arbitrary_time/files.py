@@ -282,27 +282,67 @@ def publish_directory(target: str | Path, contents: Mapping[str, bytes],
     target = Path(target)
     if not contents or any("/" in n or n in ("", ".", "..", MANIFEST) for n in contents):
         raise OutputError(f"invalid file names {sorted(contents)}", str(target))
-    new: Path | None = None
+    with staged_directory(target, frozenset(contents) | replaceable) as new:
+        for name, data in contents.items():
+            try:
+                _write_synced(new / name, data)
+            except OSError as exc:
+                raise _io_error("save the results", exc, target) from exc
+    return target
+
+
+@contextlib.contextmanager
+def staged_directory(target: str | Path,
+                     replaceable: frozenset[str] = frozenset()) -> Iterator[Path]:
+    """A fresh hidden sibling folder to write ``target``'s files into, published as one unit.
+
+    When the block ends without an exception, every file written into the yielded folder is
+    fsync-ed, the manifest is added, and the folder is swapped in for ``target`` as
+    :func:`publish_directory` does; when the block raises, the folder is removed and
+    ``target`` is left as it was. ``target`` is checked before the block runs (so a long job
+    is refused up front) and again before the switch: it may hold only files named in
+    ``replaceable``, in its manifest, or written by this block. The caller should hold
+    :func:`output_lock` on ``target``.
+
+    Raises:
+        OutputError: ``target`` is not a folder, or holds files this save does not own.
+        ResultIOError: the file system refused (read-only, full, name too long, ...).
+    """
+    target = Path(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         _recover(target)
         if os.path.lexists(target):
-            _check_replaceable(target, set(contents) | set(replaceable))
+            _check_replaceable(target, set(replaceable))
         new = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.new-"))
+    except OSError as exc:
+        raise _io_error("save the results", exc, target) from exc
+    try:
+        yield new
+        names = sorted(p.name for p in new.iterdir())
+        if os.path.lexists(target):
+            _check_replaceable(target, set(replaceable) | set(names))
         os.chmod(new, 0o777 & ~_current_umask())
-        for name, data in contents.items():
-            _write_synced(new / name, data)
-        _write_synced(new / MANIFEST, json.dumps(sorted(contents)).encode())
+        for name in names:
+            _fsync_file(new / name)
+        _write_synced(new / MANIFEST, json.dumps(names).encode())
         fsync_directory(new)
         _switch(new, target)
-        new = None
         fsync_directory(target.parent)
     except OSError as exc:
         raise _io_error("save the results", exc, target) from exc
     finally:
-        if new is not None:
+        if os.path.lexists(new):
             shutil.rmtree(new, ignore_errors=True)
-    return target
+
+
+def _fsync_file(path: Path) -> None:
+    """Flush one written file to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _check_replaceable(target: Path, owned: set[str]) -> None:

@@ -1,4 +1,4 @@
-"""The one atomic writer: content replaced in one rename, and what killed writers left removed."""
+"""The atomic writer and staged folders: replaced in one step, killed writers' leftovers removed."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from arbitrary_time.files import atomic_write
+import pytest
+
+from arbitrary_time.exceptions import OutputError
+from arbitrary_time.files import atomic_write, staged_directory
 
 
 def _dead_pid() -> int:
@@ -40,3 +43,40 @@ def test_temporaries_of_killed_writers_are_removed_and_live_ones_kept(tmp_path: 
     assert not dead.exists()
     assert live.exists()
     assert other.exists()  # another file's temporaries wait for that file's next write
+
+
+def test_staged_directory_publishes_its_files_as_one_unit(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    with staged_directory(target) as stage:
+        (stage / "a.txt").write_text("one")
+        assert not target.exists()  # nothing is visible before the block ends
+    assert sorted(p.name for p in target.iterdir()) == [".published", "a.txt"]
+    with staged_directory(target) as stage:  # a later unit replaces the whole folder
+        (stage / "b.txt").write_text("two")
+    assert sorted(p.name for p in target.iterdir()) == [".published", "b.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left
+
+
+def test_staged_directory_that_raises_leaves_the_old_folder_whole(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    with staged_directory(target) as stage:
+        (stage / "a.txt").write_text("old")
+    try:
+        with staged_directory(target) as stage:
+            (stage / "a.txt").write_text("new, half done")
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        pass
+    assert (target / "a.txt").read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_staged_directory_refuses_a_foreign_folder_before_the_work(tmp_path: Path) -> None:
+    target = tmp_path / "notes"
+    target.mkdir()
+    (target / "thesis.tex").write_text("mine")
+    ran = []
+    with pytest.raises(OutputError, match="thesis.tex"):
+        with staged_directory(target, frozenset({"report.md"})):
+            ran.append(True)
+    assert ran == [] and (target / "thesis.tex").read_text() == "mine"

@@ -10,11 +10,15 @@ from __future__ import annotations
 import csv
 import json
 import re
+import subprocess
+import sys
 
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from arbitrary_time.exceptions import OutputLocked
+from arbitrary_time.files import staged_directory
 from arbitrary_time.metrics import first_entry, switch_mask, switch_times
 from arbitrary_time.paper import PaperOutputs, run_paper
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
@@ -39,6 +43,50 @@ def paper(tmp_path_factory) -> tuple[PaperOutputs, dict, list[tuple[str, float]]
     out = run_paper(tmp_path_factory.mktemp("paper"), quick=True,
                     progress=lambda label, fraction: calls.append((label, fraction)))
     return out, json.loads(out.metrics.read_text()), calls
+
+
+def test_reproduction_folder_is_one_published_unit(paper):
+    out, metrics, _ = paper
+    folder = out.report.parent
+    files = sorted(p.name for p in folder.iterdir() if p.name != ".published")
+    assert json.loads((folder / ".published").read_text()) == files
+    assert {"report.md", "metrics.json"} <= set(files)
+    assert {p.name for p in out.figures.values()} <= set(files)
+    assert [p.name for p in folder.parent.iterdir() if p.name.startswith(f".{folder.name}")] \
+        == [f".{folder.name}.lock"]  # no staging folder is left beside it
+
+
+def test_failed_reproduction_leaves_the_previous_one_whole(tmp_path, monkeypatch):
+    import arbitrary_time.paper.pipeline as pipeline
+
+    folder = tmp_path / "paper"
+    with staged_directory(folder) as stage:  # a previous reproduction
+        (stage / "report.md").write_text("previous")
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C while the runs are going
+
+    monkeypatch.setattr(pipeline, "run_jobs", crash)
+    with pytest.raises(KeyboardInterrupt):
+        run_paper(folder, quick=True)
+    assert (folder / "report.md").read_text() == "previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".paper.lock", "paper"]
+
+
+def test_second_reproduction_into_a_folder_in_use_is_refused(tmp_path):
+    folder = tmp_path / "paper"
+    holder = subprocess.Popen(  # another process holds the folder's lock
+        [sys.executable, "-c", "import sys, time\nfrom arbitrary_time.files import output_lock\n"
+         f"with output_lock({str(folder)!r}):\n    print('held', flush=True)\n"
+         "    time.sleep(120)"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputLocked):
+            run_paper(folder, quick=True)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not folder.exists()
 
 
 @pytest.fixture(scope="module")

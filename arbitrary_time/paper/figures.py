@@ -22,7 +22,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.axes_grid1.inset_locator import inset_axes  # noqa: E402
 
 from .. import metrics  # noqa: E402
-from ..figure_files import log_floor, save_figure  # noqa: E402
+from ..figure_files import FORMATS, log_floor, save_figure  # noqa: E402
 from ..functions import settling_time_bound  # noqa: E402
 from ..results import SimulationResult  # noqa: E402
 from ..robots import ROBOTS  # noqa: E402
@@ -450,6 +450,16 @@ def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: 
 
 
 # --------------------------------------------------------------------------------------------
+FIGURE_NAMES = ("fig2", "fig3", "fig4", "fig5", "fig_momentum_observer", "fig_robots",
+                "fig_contact", "fig_sweep")
+"""Every figure of the reproduction, in the report's order."""
+
+
+def figure_files() -> frozenset[str]:
+    """The file names a reproduction may hold: every figure in every format, with its CSV."""
+    return frozenset(f"{name}.{ext}" for name in FIGURE_NAMES for ext in (*FORMATS, "csv"))
+
+
 def make_figures(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarRun],
                  sweep: Mapping[str, Any], out_dir: Path, fmt: str = "png") -> dict[str, Path]:
     """Draw every figure into ``out_dir`` as ``fmt`` (png, svg, pdf), each with its data as
@@ -468,5 +478,6 @@ def make_figures(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarRu
         "fig_contact": lambda p: fig_contact(outputs, p),
         "fig_sweep": lambda p: fig_sweep(outputs, sweep, p),
     }
+    assert tuple(jobs) == FIGURE_NAMES
     with plt.rc_context(STYLE):
         return {name: draw(out_dir / f"{name}.{fmt}") for name, draw in jobs.items()}
