@@ -7,7 +7,7 @@ import math
 import os
 import tomllib
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, cast
+from typing import TYPE_CHECKING, Any, Mapping
 
 from .exceptions import ConfigError, ParameterError
 from .files import read_bytes_bounded
@@ -117,14 +117,14 @@ class SimulationConfig(Params):
         """The validated ``[plant]`` section."""
         from .plant_model import PlantParams
 
-        return cast(PlantParams, PlantParams.from_mapping(self.plant))
+        return PlantParams.from_mapping(self.plant)
 
     @property
     def sensor_params(self) -> SensorParams:
         """The validated ``[sensor]`` section."""
         from .sensors import SensorParams
 
-        return cast(SensorParams, SensorParams.from_mapping(self.sensor))
+        return SensorParams.from_mapping(self.sensor)
 
     def _validate_blocks(self) -> None:
         """Names exist in their registries and parameters are in range (robot-independent)."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, ClassVar, Mapping, dataclass_transform
+from typing import Any, ClassVar, Mapping, Self, dataclass_transform
 
 import numpy as np
 
@@ -119,7 +119,7 @@ class Params:
                 object.__setattr__(self, f.name, val)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any] | None) -> "Params":
+    def from_mapping(cls, values: Mapping[str, Any] | None) -> Self:
         """Build from a mapping, refusing unknown keys (the message lists the valid ones)."""
         values = dict(values or {})
         names = [f.name for f in dataclasses.fields(cls)]

@@ -17,12 +17,15 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from arbitrary_time.config import SimulationConfig
 from arbitrary_time.exceptions import OutputLocked
 from arbitrary_time.files import staged_directory
-from arbitrary_time.metrics import first_entry, switch_mask, switch_times
+from arbitrary_time.metrics import bound_for, first_entry, switch_mask, switch_times
 from arbitrary_time.paper import PaperOutputs, run_paper
+from arbitrary_time.paper.figures import fig5
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
 from arbitrary_time.results import SimulationResult
+from arbitrary_time.simulation import simulate
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 10_000
@@ -246,6 +249,14 @@ def test_scalar_errors_reach_zero_within_tc():
     for key, run in runs.items():
         settled = np.nonzero(np.abs(run.e) >= 1e-6)[0][-1] + 1
         assert run.t[settled] <= min(run.bound_s, T_C), key
+
+
+def test_fig5_draws_a_run_whose_laws_declare_no_e1_bound(tmp_path):
+    """Panel (c) spans twice the e1 bound; without one (the SMC of [13]) it spans the run."""
+    run = simulate(SimulationConfig(controller="predefined_time", duration=1.0))
+    assert bound_for(run, "e1")[0] is None
+    path = fig5(run_scalar_test(1.0), run, run, tmp_path / "fig5.png")
+    assert path.read_bytes().startswith(PNG_SIGNATURE)
 
 
 def test_first_entry_ignores_a_start_inside_the_band():

@@ -13,7 +13,7 @@ import numpy as np
 from .. import metrics
 from ..config import SimulationConfig
 from ..controllers import AdmittanceParams
-from ..environments import ENVIRONMENTS
+from ..environments import ENVIRONMENTS, JointSpringParams
 from ..exceptions import ConfigError
 from ..model import load_robot
 from ..references import REFERENCES
@@ -65,7 +65,11 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
     base, fast = outputs["base"].result(), outputs["fast_tec"].result()
     pt = outputs["predefined_time"].result()
     cfg = SimulationConfig.from_mapping(outputs["base"].metadata["config"])
-    ke = ENVIRONMENTS[cfg.environment].Params.from_mapping(cfg.environment_params).ke[0]
+    env = ENVIRONMENTS[cfg.environment].Params.from_mapping(cfg.environment_params)
+    if not isinstance(env, JointSpringParams):
+        raise ConfigError(f"Fig. 2's flattening claim needs the joint_spring environment, "
+                          f"not {cfg.environment!r}", "paper.base")
+    ke = env.ke[0]
     Kd = AdmittanceParams.from_mapping(cfg.admittance_params).Kd[0]
     tec = base.metadata["controller"]["params"]["T_ec1"]
     out = [
@@ -119,10 +123,10 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
 def sweep_metrics(plan: Plan, outputs: Mapping[str, RunOutput],
                   q0s: np.ndarray) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Per-sample settling times of the initial-condition sweep and its claims."""
-    samples = []
+    samples: list[dict[str, Any]] = []
     for i, q0 in enumerate(q0s):
         result = outputs[sweep_job_name(i)].result()
-        row = {"index": i, "q0": [float(x) for x in q0],
+        row: dict[str, Any] = {"index": i, "q0": [float(x) for x in q0],
                "s_ec0_norm": float(np.linalg.norm(result["s_ec"][0])),
                "peak_torque": float(np.max(np.abs(result["tau"]))), "status": result.status}
         for quantity in ("e1", "s_ec", "force_error"):

@@ -70,8 +70,9 @@ def not_applicable(claim: dict[str, Any], reason: str) -> dict[str, Any]:
 def settling_claim(claim_id: str, section: str, text: str, experiment: str,
                    result: SimulationResult, quantity: str) -> dict[str, Any]:
     """A claim that ``quantity`` settles into its band within its designed bound."""
-    claim = {"id": claim_id, "section": section, "text": text, "kind": "settling",
-             "experiment": experiment, "status": result.status}
+    claim: dict[str, Any] = {"id": claim_id, "section": section, "text": text,
+                             "kind": "settling", "experiment": experiment,
+                             "status": result.status}
     claim.update(measure(result, quantity))
     if quantity in ("s_ec", "force_error"):
         claim["at_bands"] = band_sensitivity(result, quantity)
@@ -81,8 +82,8 @@ def settling_claim(claim_id: str, section: str, text: str, experiment: str,
 def ordering_claim(claim_id: str, section: str, text: str, labels: Sequence[str],
                    times: Sequence[float | None]) -> dict[str, Any]:
     """A claim that measured settling times strictly increase in the given order."""
-    known = all(x is not None for x in times)
-    ok = known and all(a < b for a, b in zip(times, times[1:]))
+    known = [x for x in times if x is not None]
+    ok = len(known) == len(times) and all(a < b for a, b in zip(known, known[1:]))
     return {"id": claim_id, "section": section, "text": text, "kind": "ordering",
             "labels": list(labels), "measured_s": list(times), "pass": bool(ok)}
 
@@ -90,15 +91,18 @@ def ordering_claim(claim_id: str, section: str, text: str, labels: Sequence[str]
 def ratio_claim(claim_id: str, section: str, text: str, ours: SimulationResult,
                 other: SimulationResult, quantity: str = "e1") -> dict[str, Any]:
     """A claim that ``other``'s error at RATIO_TIME is at least RATIO_FACTOR times ours."""
-    values = [_value_at(r, quantity, RATIO_TIME) for r in (ours, other)]
+    ours_value = _value_at(ours, quantity, RATIO_TIME)
+    other_value = _value_at(other, quantity, RATIO_TIME)
     ratio = None
-    if None not in values and values[0] > 0:
-        ratio = values[1] / values[0]
-    ok = None not in values and (values[1] >= RATIO_FACTOR * values[0])
+    ok = False
+    if ours_value is not None and other_value is not None:
+        if ours_value > 0:
+            ratio = other_value / ours_value
+        ok = other_value >= RATIO_FACTOR * ours_value
     return {"id": claim_id, "section": section, "text": text, "kind": "ratio",
             "quantity": quantity, "unit": BANDS[quantity][1], "time_s": RATIO_TIME,
-            "ours": values[0], "other": values[1], "ratio": ratio, "factor": RATIO_FACTOR,
-            "pass": bool(ok)}
+            "ours": ours_value, "other": other_value, "ratio": ratio, "factor": RATIO_FACTOR,
+            "pass": ok}
 
 
 def _value_at(result: SimulationResult, quantity: str, time: float) -> float | None:

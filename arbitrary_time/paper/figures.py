@@ -11,7 +11,7 @@ the figure title.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 import matplotlib
 
@@ -36,9 +36,12 @@ from .experiments import (  # noqa: E402
 )
 from .scalar import ScalarRun  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
+
 JOINT_COLORS = ("tab:blue", "tab:orange")
 FLOOR_DECADES = 6  # log-scale panels show this many decades below the band (and say so)
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fontsize": 8,
     "xtick.labelsize": 9, "ytick.labelsize": 9, "axes.grid": True, "grid.alpha": 0.3,
     "lines.linewidth": 1.3, "figure.titlesize": 12, "legend.framealpha": 0.85,
@@ -225,20 +228,22 @@ def fig4(by_rho: Mapping[float, SimulationResult], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _settling_bars(ax, by_rho: Mapping[float, SimulationResult], colors, bound: float) -> None:
-    """Fig. 4(d): measured settling time of e1 against ρ, with the bound."""
+def _settling_bars(ax, by_rho: Mapping[float, SimulationResult], colors,
+                   bound: float | None) -> None:
+    """Fig. 4(d): measured settling time of e1 against ρ, with the bound (if there is one)."""
     band = metrics.BANDS["e1"][0]
     times = [metrics.measure(run, "e1")["measured_s"] for run in by_rho.values()]
     heights = [np.nan if x is None else x for x in times]
     ax.bar([fraction_label(r) for r in by_rho], heights, color=colors, width=0.6)
-    ax.axhline(bound, ls="--", color="k", lw=1.0, label="$T_{ec1}+T_{ec2}$ (bound)")
     for i, h in enumerate(heights):
         ax.annotate(f"{h:.3f} s", (i, h), xytext=(0, 3), textcoords="offset points",
                     ha="center", fontsize=8)
     ax.set(xlabel=r"$\rho_{ec1} = \rho_{ec2}$",
            ylabel=rf"time until $\|e_1\|$ < {band:g} rad [s]")
-    ax.set_ylim(0.0, 1.15 * bound)
-    ax.legend(loc="upper left")
+    if bound is not None:
+        ax.axhline(bound, ls="--", color="k", lw=1.0, label="$T_{ec1}+T_{ec2}$ (bound)")
+        ax.set_ylim(0.0, 1.15 * bound)
+        ax.legend(loc="upper left")
     _panel(ax, "d", "measured settling time against ρ")
 
 
@@ -258,7 +263,8 @@ def fig5(scalar: Mapping[str, ScalarRun], ours: SimulationResult, other: Simulat
                     label=f"{name}, joint {j + 1}")
         _bound(ax, _bound_of(run, "s_ec"), bound_name, color=color)
     ax.set(xlabel="time [s]", ylabel="$s_{ec}$ [rad/s]")
-    ax.set_xlim(0.0, min(ours["t"][-1], 2.0 * _bound_of(ours, "e1")))
+    e1_bound = _bound_of(ours, "e1")
+    ax.set_xlim(0.0, ours["t"][-1] if e1_bound is None else min(ours["t"][-1], 2.0 * e1_bound))
     ax.legend(loc="center right", ncol=2)
     _panel(ax, "c", "sliding variable $s_{ec}$ (joint 2 lighter)")
     ax = axes[1, 1]

@@ -15,7 +15,7 @@ The plant is integrated with explicit Euler at the robot runs' step h = 1e-4 s.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import Callable, overload
 
 import numpy as np
 
@@ -50,8 +50,12 @@ class ScalarRun:
     bound_s: float
 
 
+@overload
+def desired(t: float) -> tuple[float, float]: ...
+@overload
+def desired(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 def desired(t: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:
-    """x_d(t) and its derivative."""
+    """x_d(t) and its derivative (floats for a float t, arrays for an array)."""
     return AMPLITUDE * np.sin(OMEGA * t), AMPLITUDE * OMEGA * np.cos(OMEGA * t)
 
 
@@ -70,7 +74,8 @@ def predefined(e: float) -> float:
     return float(predefined_phi(np.array([e]), T_C, ETA)[0])
 
 
-def simulate_scalar(law: Callable[[float], float], duration: float) -> tuple[np.ndarray, ...]:
+def simulate_scalar(law: Callable[[float], float],
+                    duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate ẋ = ẋ_d − F(e) from x(0) = X0 and return (t, e, u) sampled every 1 ms."""
     n = int(round(duration / STEP))
     t = np.arange(n) * STEP

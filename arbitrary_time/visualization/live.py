@@ -128,7 +128,7 @@ def _write(ws: tornado.websocket.WebSocketHandler, data: bytes | str) -> None:
     pending.add_done_callback(lambda f: f.cancelled() or f.exception())
 
 
-class _LoopbackOnly:
+class _LoopbackOnly(tornado.web.RequestHandler):
     """Refuse requests whose Host header is not this server's loopback address."""
 
     def prepare(self) -> None:
@@ -136,7 +136,7 @@ class _LoopbackOnly:
             raise tornado.web.HTTPError(403, "unexpected Host header")
 
 
-class _PageHandler(_LoopbackOnly, tornado.web.RequestHandler):
+class _PageHandler(_LoopbackOnly):
     """``/``: the viewer page."""
 
     def get(self) -> None:
@@ -144,7 +144,7 @@ class _PageHandler(_LoopbackOnly, tornado.web.RequestHandler):
         self.write(PAGE)
 
 
-class _ScriptHandler(_LoopbackOnly, tornado.web.RequestHandler):
+class _ScriptHandler(_LoopbackOnly):
     """``/main.min.js``: meshcat's viewer bundle."""
 
     def get(self) -> None:

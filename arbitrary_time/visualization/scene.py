@@ -22,7 +22,7 @@ import coal
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..exceptions import InputFileError, MeshFallbackWarning
 from ..files import read_bytes_bounded
@@ -65,7 +65,7 @@ def set_property(path: str, key: str, value: Any) -> Command:
     return {"type": "set_property", "path": path, "property": key, "value": value}
 
 
-def rgba_to_int(rgba: Sequence[float]) -> int:
+def rgba_to_int(rgba: Sequence[float] | Array) -> int:
     """An RGB(A) colour with components in [0, 1] as the 0xRRGGBB integer three.js uses."""
     r, g, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
@@ -167,16 +167,16 @@ def _fallback_size(mesh: ET.Element) -> Array:
     return fallback_edges(scale)
 
 
-def fallback_edges(scale: Sequence[float]) -> Array:
+def fallback_edges(scale: ArrayLike) -> Array:
     """Edges [m] of the box drawn for an unreadable mesh: FALLBACK_EDGE stretched by its scale.
 
     The scale's proportions are kept, its magnitude is not (a mesh in millimetres, scale 0.001,
     still gives a visible box); no edge is shorter than a tenth of the longest.
     """
-    scale = np.abs(np.asarray(scale, dtype=float))
-    if scale.shape != (3,) or not np.all(np.isfinite(scale)) or scale.max() <= 0:
-        scale = np.ones(3)
-    return FALLBACK_EDGE * np.maximum(scale / scale.max(), 0.1)
+    magnitude = np.abs(np.asarray(scale, dtype=float))
+    if magnitude.shape != (3,) or not np.all(np.isfinite(magnitude)) or magnitude.max() <= 0:
+        magnitude = np.ones(3)
+    return FALLBACK_EDGE * np.maximum(magnitude / magnitude.max(), 0.1)
 
 
 # --- geometry objects as meshcat objects -------------------------------------------------------
@@ -377,11 +377,11 @@ class RobotScene:
         grid is drawn in the scene itself, in the plane of the robot's base (z = 0), with the
         base's axes.
         """
-        pts = [self._points(self.robot.home())]
-        pts += [self._points(q) for q in (configurations if configurations is not None else ())]
+        parts = [self._points(self.robot.home())]
+        parts += [self._points(q) for q in (configurations if configurations is not None else ())]
         if extra_points is not None:
-            pts.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
-        pts = np.vstack(pts)
+            parts.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
+        pts = np.vstack(parts)
         centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         radius = max(0.5 * MIN_SIZE, float(np.linalg.norm(pts - centre, axis=1).max()))
         shift = np.eye(4)
