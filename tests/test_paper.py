@@ -286,6 +286,31 @@ def test_contact_switches_follow_the_contact_force():
     assert switch_times(result) == pytest.approx([0.03, 0.07])
 
 
+def test_settling_after_the_touch_restarts_lemma_1_at_the_peak():
+    from arbitrary_time.functions import settling_time_bound
+    from arbitrary_time.paper.contact import settling_after_touch
+
+    t = np.arange(0.0, 2.0, 0.001)
+    f_ext = np.zeros((t.size, 3))
+    f_ext[500:, 2] = 10.0  # touch at 0.5 s
+    s_ec = np.zeros((t.size, 2))
+    s_ec[500:560, 0] = np.linspace(0.0, 0.05, 60)  # grows until 59 ms after the touch ...
+    s_ec[560:, 0] = 0.05 * np.exp(-20.0 * (t[560:] - t[559]))  # ... then decays
+    e1 = np.zeros((t.size, 2))
+    e1[500:800, 1] = 2e-3  # out of its 1e-3 band for 300 ms
+    params = {"T_ec1": 1.5, "T_ec2": 1.5, "rho_ec2": 1 / 3}
+    result = SimulationResult({"t": t, "tau_ext": np.zeros((t.size, 2)), "f_ext": f_ext,
+                               "s_ec": s_ec, "e1": e1}, {"controller": {"params": params}})
+    a = settling_after_touch(result)
+    assert a["s_ec_peak"] == pytest.approx(0.05) and a["s_ec_peak_after_touch_s"] == \
+        pytest.approx(0.059)
+    assert a["s_ec_back_after_peak_s"] == pytest.approx(np.log(50.0) / 20.0, abs=1e-3)
+    assert a["s_ec_bound_from_peak_s"] == settling_time_bound(0.05, 1.5, 1 / 3)
+    assert a["e1_back_after_touch_s"] == pytest.approx(0.3) and a["e1_bound_s"] == 3.0
+    assert settling_after_touch(SimulationResult({"t": t, "tau_ext": np.zeros((t.size, 2))},
+                                                 {"controller": {"params": params}})) is None
+
+
 def test_contact_tasks_are_judged(paper, claims):
     """press_slide_release on panda and ur5: judged by the same claims as every run plus
     the force target and the torque limits; penetration stays within a few millimetres.
@@ -302,6 +327,9 @@ def test_contact_tasks_are_judged(paper, claims):
         assert 0.0 < row["max_penetration_m"] < 5e-3
         assert len(row["switch_times_s"]) == 2  # touch and lift-off
         assert row["force_error_bound_s"] == 1.0  # the paper's T_o2
+        after = row["after_touch"]
+        assert after["s_ec_peak"] > 1e-3 and after["s_ec_bound_from_peak_s"] > 0.0
+    assert "Restarted at s_ec's peak after the touch" in report
     assert "fig_contact" in metrics["figures"]
 
 

@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import metrics
+from ..functions import settling_time_bound
 from ..model import load_robot
 from ..scenarios import (
     FORCE_TOLERANCE,
@@ -75,19 +76,12 @@ def recovery_times(result) -> list[float | None]:
     (None: not within 0.4 s).
     """
     t = result["t"]
-    band = metrics.BANDS["force_error"][0]
     err = metrics.error_norm(result, "force_error")
     out: list[float | None] = []
     for s in metrics.switch_times(result):
-        k = int(np.searchsorted(t, s))
-        seg = err[k:k + int(np.searchsorted(t, s + 0.4)) - k]
-        above = np.nonzero(seg >= band)[0]
-        if above.size == 0:
-            out.append(0.0)
-        elif above[-1] + 1 < seg.size:
-            out.append(float(t[k + above[-1] + 1] - s))
-        else:
-            out.append(None)
+        k, end = int(np.searchsorted(t, s)), int(np.searchsorted(t, s + 0.4))
+        back = _back_in_band(t[k:end], err[k:end], "force_error")
+        out.append(None if back is None else back + float(t[k] - s))
     return out
 
 
@@ -113,6 +107,54 @@ def force_error_through_inertia(result, robot: str, horizon: float = 0.15
     dt = np.diff(t[k0:k1 + 1])[:, None]
     drift = np.linalg.norm(np.cumsum(acc * dt, axis=0), axis=1)
     return (float(np.linalg.norm(result["s_ec"][k0:k1], axis=1).max()), float(drift.max()))
+
+
+def settling_after_touch(result) -> dict[str, float | None] | None:
+    r"""Lemma 1 restarted after the first touch, for s_ec and e1 [s].
+
+    s_ec is pushed out of its band by the estimate's lag; from its peak
+    :math:`\|s_{ec}\|_{pk}` Lemma 1 bounds the time to reach the band by
+    :math:`T_{ec2}(1 - e^{-\|s_{ec}\|_{pk}^{\rho_{ec2}}})`. Reaching, not staying: the
+    later phases (the slide, the lift-off) disturb it again. Returns ``s_ec_peak`` [rad/s],
+    ``s_ec_peak_after_touch_s``, ``s_ec_back_after_peak_s`` (first time back in the band
+    after the peak; None: never), ``s_ec_bound_from_peak_s``, ``e1_back_after_touch_s``
+    (first time back in the band after the peak of e1) and ``e1_bound_s`` (T_ec1 + T_ec2);
+    None without a touch or without the arbitrary-time surface's times.
+    """
+    params = result.metadata.get("controller", {}).get("params", {})
+    switches = metrics.switch_times(result)
+    if switches.size == 0 or not {"T_ec1", "T_ec2", "rho_ec2"} <= set(params):
+        return None
+    t = result["t"]
+    k = int(np.searchsorted(t, switches[0]))
+    s_ec = metrics.error_norm(result, "s_ec")[k:]
+    e1 = metrics.error_norm(result, "e1")[k:]
+    i, j = int(np.argmax(s_ec)), int(np.argmax(e1))
+    return {"s_ec_peak": float(s_ec[i]), "s_ec_peak_after_touch_s": float(t[k + i] - t[k]),
+            "s_ec_back_after_peak_s": _reaches_band(t[k + i:], s_ec[i:], "s_ec"),
+            "s_ec_bound_from_peak_s": settling_time_bound(float(s_ec[i]),
+                                                          float(params["T_ec2"]),
+                                                          float(params["rho_ec2"])),
+            "e1_back_after_touch_s": _reaches_band(t[k + j:], e1[j:], "e1", t[k]),
+            "e1_bound_s": float(params["T_ec1"]) + float(params["T_ec2"])}
+
+
+def _reaches_band(t: np.ndarray, x: np.ndarray, quantity: str,
+                  start: float | None = None) -> float | None:
+    """Time from ``start`` (default t[0]) until ``x`` first enters the band of ``quantity``
+    (None: never).
+    """
+    inside = np.nonzero(x < metrics.BANDS[quantity][0])[0]
+    return None if inside.size == 0 else float(t[inside[0]] - (t[0] if start is None
+                                                                 else start))
+
+
+def _back_in_band(t: np.ndarray, x: np.ndarray, quantity: str) -> float | None:
+    """Time from t[0] until ``x`` is inside the band of ``quantity`` for good (None: never)."""
+    above = np.nonzero(x >= metrics.BANDS[quantity][0])[0]
+    if above.size == 0:
+        return 0.0
+    return float(t[above[-1] + 1] - t[0]) if above[-1] + 1 < t.size else None
 
 
 def tolerance_claim(claim_id: str, section: str, text: str, measured: float | None,
@@ -152,6 +194,7 @@ def contact_metrics(outputs: Mapping[str, RunOutput], plan: Plan
         row = contact_row(name, result, win, f, f_hat)
         row["s_ec_peak_after_touch"], row["integral_minv_force_error"] = \
             force_error_through_inertia(result, robot)
+        row["after_touch"] = settling_after_touch(result)
         rows.append(row)
     return rows, out
 

@@ -312,6 +312,26 @@ def _within_bound(r: Mapping[str, Any]) -> str:
             f"space*, measures it for shorter T_o)")
 
 
+def _restarted(a: Mapping[str, Any] | None) -> str:
+    """The settling of s_ec and e1 counted from the touch instead (Lemma 1 restarted)."""
+    if a is None:
+        return ""
+
+    def verdict(measured: float | None, bound: float) -> str:
+        if measured is None:
+            return "never back in its band: outside"
+        return f"back in its band after {1e3 * measured:.0f} ms: " + \
+            ("inside" if measured <= bound else "outside")
+
+    return (f" Restarted at s_ec's peak after the touch ({_g(a['s_ec_peak'], 'rad/s')}, "
+            f"{1e3 * a['s_ec_peak_after_touch_s']:.0f} ms after it), Lemma 1 bounds its return "
+            f"by T_ec2 (1 − exp(−‖s_ec‖^ρ_ec2)) = {1e3 * a['s_ec_bound_from_peak_s']:.0f} ms; "
+            f"it is {verdict(a['s_ec_back_after_peak_s'], a['s_ec_bound_from_peak_s'])} it. "
+            f"e1, counted from the touch, is {verdict(a['e1_back_after_touch_s'], a['e1_bound_s'])}"
+            f" T_ec1 + T_ec2 = {a['e1_bound_s']:g} s. (First entries: the slide and the lift-off "
+            "disturb both again.)")
+
+
 def _contact(m: Mapping[str, Any]) -> list[str]:
     rows = []
     for r in m.get("contact", []):
@@ -338,6 +358,7 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
              f"(∫M⁻¹(τ_ext − τ̂_ext)dt alone: "
              f"{_g(r['integral_minv_force_error'], 'rad/s')}); the Lemma-1 bound, counted from "
              "t = 0 with s_ec(0) = 0, does not cover a disturbance that starts later."
+             f"{_restarted(r.get('after_touch'))}"
              for r in m.get("contact", []) if r["switch_times_s"]]
     return ["## Contact tasks in task space: panda and ur5", "",
             "`press_slide_release` (see `arbitrary_time.scenarios`): start at rest 2 cm above a "
