@@ -18,10 +18,11 @@ import numpy as np
 import pytest
 
 from arbitrary_time.config import SimulationConfig
-from arbitrary_time.exceptions import OutputLocked
+from arbitrary_time.exceptions import OutputLocked, SimulationError
 from arbitrary_time.files import staged_directory
 from arbitrary_time.metrics import bound_for, first_entry, switch_mask, switch_times
 from arbitrary_time.paper import PaperOutputs, run_paper
+from arbitrary_time.paper.experiments import Job, paper_config, run_jobs
 from arbitrary_time.paper.figures import fig5
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
 from arbitrary_time.results import SimulationResult
@@ -192,6 +193,36 @@ def test_progress_reaches_one(paper):
     fractions = [f for _, f in calls]
     assert fractions == sorted(fractions)
     assert all(0.0 <= f <= 1.0 for f in fractions) and fractions[-1] == 1.0
+
+
+def test_progress_moves_before_the_first_run_is_done(paper):
+    """The pool's workers count their steps: the bar moves from the first poll on."""
+    _, _, calls = paper
+    first_done = next(i for i, (label, _) in enumerate(calls) if "done" in label)
+    assert any(0.0 < f for _, f in calls[:first_done])
+
+
+def test_run_jobs_in_this_process_reports_steps_and_raises_a_failed_run(monkeypatch):
+    from arbitrary_time.sweep import executors
+
+    monkeypatch.setattr(executors, "POLL_INTERVAL", 0.05)
+    calls: list[tuple[str, float]] = []
+    jobs = [Job("a", paper_config(1.0), ("t", "e1")), Job("b", paper_config(0.5), ("t",))]
+    outputs = run_jobs(jobs, workers=1, progress=lambda *call: calls.append(call),
+                       done_weight=0.9)
+    assert sorted(outputs) == ["a", "b"] and sorted(outputs["a"].arrays) == ["e1", "t"]
+    assert outputs["a"].result()["t"][-1] == pytest.approx(1.0, abs=0.01)
+    fractions = [f for _, f in calls]
+    assert fractions == sorted(fractions) and fractions[-1] == pytest.approx(0.9)
+    first_done = next(i for i, (label, _) in enumerate(calls) if "done" in label)
+    assert any(0.0 < f for f in fractions[:first_done])  # reported while "a" ran
+    with pytest.raises(ValueError, match="unique"):
+        run_jobs(jobs[:1] * 2, workers=1)
+    failing = Job("bad", paper_config(0.5).replace(
+        reference="csv", reference_params={"path": "/nonexistent.csv"}))
+    for workers in (1, 2):
+        with pytest.raises(SimulationError, match="run bad failed"):
+            run_jobs([jobs[1], failing], workers=workers)
 
 
 def test_sweep_is_recorded(paper):

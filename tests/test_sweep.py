@@ -24,11 +24,13 @@ from arbitrary_time.sweep import (
     RunTask,
     SerialExecutor,
     execute_run,
+    executors,
     load_spec,
     parse_spec,
     run_id,
     run_sweep,
 )
+from arbitrary_time.sweep.executors import heartbeat, make_executor
 from arbitrary_time.sweep.runs import OUTCOME_FILE
 from arbitrary_time.sweep.spec import unit_samples
 from arbitrary_time.sweep.summary import write_parquet
@@ -257,6 +259,60 @@ def test_pool_gives_the_same_results_as_one_process(tmp_path):
         assert npz[0] == npz[1]
 
 
+def test_executors_tick_while_results_are_awaited(monkeypatch):
+    monkeypatch.setattr(executors, "POLL_INTERVAL", 0.05)
+    ticks: list[int] = []
+    with PoolExecutor(2) as pool:  # 0.5 s of waiting at a 0.05 s poll: about 10 ticks
+        assert list(pool.imap(time.sleep, [0.5, 0.5], tick=lambda: ticks.append(1))) == [
+            None, None]
+    assert len(ticks) >= 3
+
+    def beating(n: int) -> int:  # in-process work calls heartbeat() now and then
+        for _ in range(n):
+            time.sleep(0.02)
+            heartbeat()
+        return n
+
+    ticks.clear()
+    assert list(SerialExecutor().imap(beating, [10], tick=lambda: ticks.append(1))) == [10]
+    assert len(ticks) >= 2
+    ticks.clear()
+    heartbeat()  # outside SerialExecutor.imap: nothing to tick
+    assert list(SerialExecutor().imap(beating, [3])) == [3] and not ticks
+
+
+def test_local_executors_run_the_initializer_once_per_process():
+    calls: list[str] = []
+    assert isinstance(make_executor(1, initializer=calls.append, initargs=("x",)),
+                      SerialExecutor)
+    assert calls == ["x"]
+    counter = executors.process_context().Value("q", 0)
+    with make_executor(2, initializer=_count_worker, initargs=(counter,)) as pool:
+        assert isinstance(pool, PoolExecutor)
+        assert sorted(pool.imap(_worker_count, range(4))) == [2] * 4  # both workers started
+    with pytest.raises(ConfigError, match="expected >= 1"):
+        make_executor(0)
+    with pytest.raises(ValueError, match="local executor"):
+        make_executor(dask="local", initializer=calls.append)
+
+
+_COUNTER = None
+
+
+def _count_worker(counter) -> None:
+    global _COUNTER
+    _COUNTER = counter
+    with counter.get_lock():
+        counter.value += 1
+
+
+def _worker_count(_task: int) -> int:
+    deadline = time.monotonic() + 30
+    while _COUNTER.value < 2 and time.monotonic() < deadline:  # the other worker's start
+        time.sleep(0.01)
+    return _COUNTER.value
+
+
 def test_grid_sweep_writes_figures_and_dry_run_counts(tmp_path, capsys):
     spec = write_spec(tmp_path / "s.toml", TINY.format(duration=0.05, values="[0.5, 1.0]"))
     code = main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--dry-run"])
@@ -312,7 +368,9 @@ def test_dask_local_cluster_runs_the_same_work(tmp_path):
     with DaskExecutor("local", workers=2) as executor:
         assert executor.workers == 2 and "127.0.0.1" in executor.description
         b = run_sweep(spec, tmp_path / "b", executor, progress=False)
-    assert b.executed == 3
+        ticks: list[int] = []
+        assert list(executor.imap(time.sleep, [1.5], tick=lambda: ticks.append(1))) == [None]
+    assert b.executed == 3 and ticks  # 1.5 s of waiting at a 0.5 s poll
     for ra, rb in zip(a.records, b.records):
         assert ra["run_id"] == rb["run_id"] and ra["metrics"] == rb["metrics"]
 

@@ -1,20 +1,17 @@
 """The runs behind every figure and claim of the paper reproduction, and their parallel execution.
 
 Each run is a :class:`Job` (a name and a :class:`~arbitrary_time.config.SimulationConfig`).
-:func:`run_jobs` spreads the jobs over worker processes
-(:class:`concurrent.futures.ProcessPoolExecutor`; ``fork`` where available, so a caller's
-script needs no ``__main__`` guard, else ``spawn``). Each worker calls the work function of
-``atc-sim sweep`` (:func:`~arbitrary_time.sweep.runs.execute_run`) and sends back the recorded
-arrays as a :class:`RunOutput`; the initial-condition sweep is a sweep spec
-(:func:`sweep_spec`).
+:func:`run_jobs` schedules the jobs on the executors of ``atc-sim sweep``
+(:func:`~arbitrary_time.sweep.executors.make_executor`: a local process pool, or this process
+for one worker), each worker process holding a shared step counter for the progress. Each run
+is the work function of ``atc-sim sweep`` (:func:`~arbitrary_time.sweep.runs.execute_run`)
+and comes back with its recorded arrays as a :class:`RunOutput`; the initial-condition sweep
+is a sweep spec (:func:`sweep_spec`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
@@ -23,6 +20,7 @@ from ..config import SimulationConfig
 from ..controllers import CONTROLLERS
 from ..exceptions import SimulationError
 from ..results import SimulationResult
+from ..sweep.executors import heartbeat, make_executor, process_context
 from ..sweep.runs import RunTask, execute_run
 from ..sweep.spec import SweepSpec, parse_spec
 
@@ -39,7 +37,6 @@ ROBOT_RUNS: tuple[tuple[str, str, float | None], ...] = (
     ("ur5", "joint_spring", None),
 )  # (robot, environment, initial offset [rad] or None for the config default); the contact
 # tasks (task-space admittance) are in .contact
-POLL_INTERVAL = 0.5  # [s] between progress reports while runs are going
 SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat")
 
 
@@ -194,29 +191,26 @@ def all_jobs(plan: Plan, q0s: np.ndarray) -> list[Job]:
 
 
 class _StepCounter:
-    """``simulate``'s progress callback adding the steps done to a shared counter.
-
-    ``report`` (in-process runs only) is called at most every POLL_INTERVAL seconds.
+    """``simulate``'s progress callback adding the steps done to a shared counter; its
+    :func:`~arbitrary_time.sweep.executors.heartbeat` lets an in-process run report progress.
     """
 
-    def __init__(self, counter: Any, report: Callable[[], None] | None = None) -> None:
-        self.counter, self.report, self.last = counter, report, 0
-        self.reported = time.perf_counter()
+    def __init__(self, counter: Any) -> None:
+        self.counter, self.last = counter, 0
 
     def __call__(self, done: int, total: int) -> None:
         if self.counter is not None and done > self.last:
             with self.counter.get_lock():
                 self.counter.value += done - self.last
             self.last = done
-        if self.report is not None and time.perf_counter() - self.reported >= POLL_INTERVAL:
-            self.reported = time.perf_counter()
-            self.report()
+        heartbeat()
 
 
 _WORKER_COUNTER: Any = None  # the shared step counter, in a worker process
 
 
 def _init_worker(counter: Any) -> None:
+    """Executor initializer: hand the worker process the shared step counter."""
     global _WORKER_COUNTER
     _WORKER_COUNTER = counter
 
@@ -226,38 +220,38 @@ def job_steps(job: Job) -> int:
     return max(1, round(job.config.duration / job.config.control_period))
 
 
-def run_job(job: Job, counter: _StepCounter | None = None) -> RunOutput:
-    """Run one job (in a worker process) with the sweep's work function; a diverged run
-    returns the steps before it.
-
-    Args:
-        job: the run.
-        counter: progress callback counting the steps done (default: one adding to the
-            worker's shared counter, set by the pool initializer).
+def run_job(job: Job) -> RunOutput:
+    """Run one job (in a worker process) with the sweep's work function, counting its steps
+    on the worker's shared counter; a diverged run returns the steps before it.
 
     Raises:
         SimulationError: the run failed otherwise (its error is named).
     """
     task = RunTask(job.name, 0, {}, job.config.to_dict(), job.keep)
-    outcome = execute_run(task, progress=counter or _StepCounter(_WORKER_COUNTER))
+    outcome = execute_run(task, progress=_StepCounter(_WORKER_COUNTER))
     if outcome.arrays is None:
         raise SimulationError(f"run {job.name} failed: {outcome.error}", job.name)
     return RunOutput(job.name, outcome.arrays, outcome.metadata or {},
                      outcome.result_status or "completed", outcome.wall_time_s)
 
 
-def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = None,
+def run_jobs(jobs: Iterable[Job], workers: int | None = 2, progress: Progress | None = None,
              done_weight: float = 1.0) -> dict[str, RunOutput]:
     """Run every job, ``workers`` at a time, and return the outputs by name.
 
     Args:
         jobs: the runs (names must be unique).
-        workers: worker processes; 1 runs in this process.
-        progress: called as ``progress(label, fraction)`` about every POLL_INTERVAL seconds
-            while the jobs run, fraction = simulated steps done / all steps (so an ETA can be
-            estimated from the first second on).
+        workers: worker processes (None: every core); 1 runs in this process.
+        progress: called as ``progress(label, fraction)`` about every
+            :data:`~arbitrary_time.sweep.executors.POLL_INTERVAL` seconds while the jobs run
+            and as each one finishes, fraction = simulated steps done / all steps (so an ETA
+            can be estimated from the first second on).
         done_weight: the fraction reported once every job is done (the rest is left for
             the caller's later stages).
+
+    Raises:
+        ConfigError: fewer than one worker.
+        SimulationError: a run failed (the others are stopped).
     """
     jobs = list(jobs)
     names = [j.name for j in jobs]
@@ -265,30 +259,17 @@ def run_jobs(jobs: Iterable[Job], workers: int = 2, progress: Progress | None = 
         raise ValueError("job names must be unique")
     outputs: dict[str, RunOutput] = {}
     total = sum(job_steps(j) for j in jobs)
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    counter = context.Value("q", 0)
+    counter = process_context().Value("q", 0)
+    label = f"{len(jobs)} runs"
 
-    def report(label: str) -> None:
+    def report() -> None:
         if progress is not None:
             progress(label, done_weight * min(1.0, counter.value / total))
 
-    if workers <= 1:
-        for job in jobs:
-            outputs[job.name] = run_job(job, _StepCounter(counter, lambda: report(job.name)))
-            report(job.name)
-        return outputs
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_init_worker, initargs=(counter,)) as pool:
-        pending = {pool.submit(run_job, job): job.name for job in jobs}
-        label = f"{len(jobs)} runs"
-        report(label)
-        while pending:
-            done, _ = wait(pending, timeout=POLL_INTERVAL, return_when=FIRST_COMPLETED)
-            for future in done:
-                out = future.result()
-                outputs[out.name] = out
-                label = f"{out.name} done ({len(outputs)}/{len(jobs)} runs)"
-                del pending[future]
-            report(label)
+    with make_executor(workers, initializer=_init_worker, initargs=(counter,)) as executor:
+        report()
+        for out in executor.imap(run_job, jobs, tick=report):
+            outputs[out.name] = out
+            label = f"{out.name} done ({len(outputs)}/{len(jobs)} runs)"
+            report()
     return outputs

@@ -6,19 +6,20 @@ source, the classical momentum observer) and controller (the paper's, computed t
 cell is measured (:mod:`.measure`) and the study writes ``study.csv``, ``study.json``,
 heat maps and a plain-words ``report.md`` (:mod:`.outputs`).
 
-Execution: the runs go through :func:`arbitrary_time.paper.experiments.run_jobs`, the
-project's process pool (one worker per core by default).
+Execution: the runs go through :func:`arbitrary_time.paper.experiments.run_jobs`, which
+schedules them on the executors of ``atc-sim sweep`` (a process pool with one worker per core
+by default; one worker runs them in this process).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 from typing import Any, Callable
 
 from ..paper.experiments import Job, run_jobs
+from ..sweep.executors import default_workers
 from .grid import AXES, cell_config, cells
 from .grid import base_config as nominal
 from .measure import cell_metrics
@@ -79,15 +80,15 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
     grid = cells(quick, axes)
     jobs = [Job(c.name, cell_config(c, base), ("t", "e1", "tau", "tau_ext", "tau_ext_hat",
                                                 "alpha_o", "s_ec")) for c in grid]
-    outputs = run_jobs(jobs, workers=workers or os.cpu_count() or 1, progress=progress,
-                       done_weight=0.95)
+    workers = workers or default_workers()
+    outputs = run_jobs(jobs, workers=workers, progress=progress, done_weight=0.95)
     rows: list[dict[str, Any]] = []
     for c in grid:
         out = outputs[c.name]
         rows.append({"cell": c.name, "variant": c.variant, "controller": c.controller,
                      "setting": dict(c.setting), **cell_metrics(out.result())})
     meta = {"robot": robot, "quick": quick, "duration_s": horizon, "axes": list(axes or AXES),
-            "cells": len(rows), "workers": workers or os.cpu_count(), "command": command,
+            "cells": len(rows), "workers": workers, "command": command,
             "wall_time_s": round(time.perf_counter() - start, 1),
             "nominal": base.to_dict()}
     written = write_outputs(Path(out_dir), rows, meta)

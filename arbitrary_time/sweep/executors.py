@@ -1,13 +1,19 @@
-"""Executors: where the runs of a sweep execute. They only schedule; the work is one function.
+"""Executors: where runs execute. They only schedule; the work is one function.
 
+The one place the toolkit runs work in parallel: ``atc-sim sweep`` and ``certify``, and the
+runs of ``atc-sim paper`` and ``study`` (:func:`arbitrary_time.paper.experiments.run_jobs`).
 Every executor takes a picklable function and an iterable of tasks, and yields the results in
-the order they finish. ``shutdown(cancel=True)`` stops at once (pending tasks dropped, running
-ones abandoned), which is what an interrupted sweep does.
+the order they finish; a task's exception is raised where its result would be. ``tick``
+(optional) is called about every :data:`POLL_INTERVAL` seconds while results are awaited, so a
+caller can report progress between results (in this process, when the work calls
+:func:`heartbeat`). ``shutdown(cancel=True)`` stops at once (pending tasks dropped, running
+ones abandoned), which is what an interrupted sweep or job does.
 
 - :class:`SerialExecutor`: in this process, one run at a time.
-- :class:`PoolExecutor`: a local process pool (``fork`` where available, else ``spawn``);
-  the workers ignore SIGINT and take SIGTERM's default, so the parent alone decides how a
-  sweep stops.
+- :class:`PoolExecutor`: a local process pool (``fork`` where available, else ``spawn``:
+  :func:`process_context`); the workers ignore SIGINT and take SIGTERM's default, so the
+  parent alone decides how a sweep stops. An optional initializer runs once in each worker
+  (e.g. to hand it a shared counter made with :func:`process_context`).
 - :class:`DaskExecutor`: an existing Dask ``distributed`` scheduler (``tcp://host:8786``), or
   a ``LocalCluster`` on 127.0.0.1 (``"local"``). Needs the ``cluster`` extra; the workers must
   be able to import ``arbitrary_time``.
@@ -18,13 +24,25 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import time
 from typing import Any, Callable, Iterable, Iterator
 
 from ..exceptions import ConfigError
 
 Work = Callable[[Any], Any]
+Tick = Callable[[], None]
+Initializer = Callable[..., None]
 DASK_HINT = 'pip install "arbitrary-time[cluster]"'
 DASK_LOCAL = "local"
+POLL_INTERVAL = 0.5  # [s] between two ticks while results are awaited
+
+
+def process_context() -> Any:
+    """The multiprocessing context of local workers: ``fork`` where available (a caller's
+    script needs no ``__main__`` guard), else ``spawn``.
+    """
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def default_workers() -> int:
@@ -41,8 +59,10 @@ class Executor:
     workers: int = 1
     description: str = ""
 
-    def imap(self, fn: Work, tasks: Iterable[Any]) -> Iterator[Any]:
-        """``fn(task)`` for every task, yielded as they finish."""
+    def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
+        """``fn(task)`` for every task, yielded as they finish; ``tick()`` about every
+        POLL_INTERVAL seconds while waiting.
+        """
         raise NotImplementedError
 
     def shutdown(self, cancel: bool = False) -> None:
@@ -55,36 +75,65 @@ class Executor:
         self.shutdown(cancel=exc_type is not None)
 
 
+_TICK: list[Any] = []  # [tick, time of the last tick] while SerialExecutor.imap runs
+
+
+def heartbeat() -> None:
+    """Long work calls this now and then: under :class:`SerialExecutor` it runs the caller's
+    tick when POLL_INTERVAL seconds have passed since the last; elsewhere it does nothing.
+    """
+    if _TICK and time.perf_counter() - _TICK[1] >= POLL_INTERVAL:
+        _TICK[1] = time.perf_counter()
+        _TICK[0]()
+
+
 class SerialExecutor(Executor):
-    """Runs every task in this process."""
+    """Runs every task in this process; ``initializer(*initargs)`` runs here first, once."""
 
     description = "this process"
 
-    def imap(self, fn: Work, tasks: Iterable[Any]) -> Iterator[Any]:
+    def __init__(self, initializer: Initializer | None = None, initargs: tuple = ()) -> None:
+        if initializer is not None:
+            initializer(*initargs)
+
+    def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
         for task in tasks:
-            yield fn(task)
+            if tick is not None:
+                _TICK[:] = [tick, time.perf_counter()]
+            try:
+                result = fn(task)
+            finally:
+                _TICK.clear()
+            yield result
 
 
-def _worker_init() -> None:
-    """Pool workers leave Ctrl-C and SIGTERM handling to the parent."""
+def _worker_init(initializer: Initializer | None, initargs: tuple) -> None:
+    """Pool workers leave Ctrl-C and SIGTERM handling to the parent, then run the caller's
+    initializer.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if initializer is not None:
+        initializer(*initargs)
 
 
 class PoolExecutor(Executor):
-    """A pool of ``workers`` local processes."""
+    """A pool of ``workers`` local processes, each running ``initializer(*initargs)`` once."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, initializer: Initializer | None = None,
+                 initargs: tuple = ()) -> None:
         if workers < 1:
             raise ConfigError(f"workers = {workers}; expected >= 1", "--workers")
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self.workers = workers
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
-        self._pool: Any = context.Pool(workers, initializer=_worker_init)
+        self._pool: Any = process_context().Pool(workers, initializer=_worker_init,
+                                                 initargs=(initializer, initargs))
 
-    def imap(self, fn: Work, tasks: Iterable[Any]) -> Iterator[Any]:
-        return self._pool.imap_unordered(fn, tasks, chunksize=1)
+    def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
+        results = self._pool.imap_unordered(fn, tasks, chunksize=1)
+        if tick is None:
+            return results
+        return _ticking(results, tick)
 
     def shutdown(self, cancel: bool = False) -> None:
         if self._pool is None:
@@ -95,6 +144,17 @@ class PoolExecutor(Executor):
             self._pool.close()
         self._pool.join()
         self._pool = None
+
+
+def _ticking(results: Any, tick: Tick) -> Iterator[Any]:
+    """A multiprocessing result iterator's items, with ``tick()`` while each is awaited."""
+    while True:
+        try:
+            yield results.next(timeout=POLL_INTERVAL)
+        except multiprocessing.TimeoutError:
+            tick()
+        except StopIteration:
+            return
 
 
 class DaskExecutor(Executor):
@@ -142,16 +202,25 @@ class DaskExecutor(Executor):
         self.workers = max(1, sum(w.get("nthreads", 1)
                                   for w in info.get("workers", {}).values()))
 
-    def imap(self, fn: Work, tasks: Iterable[Any]) -> Iterator[Any]:
-        from distributed import as_completed
+    def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
+        from distributed import wait
 
         tasks = list(tasks)
         if not tasks:
             return
         self._futures = self._client.map(fn, tasks, pure=False)
-        for future in as_completed(self._futures):
-            yield future.result()
-            future.release()
+        waiting = set(self._futures)
+        while waiting:
+            try:
+                done, waiting = wait(waiting, timeout=POLL_INTERVAL if tick else None,
+                                     return_when="FIRST_COMPLETED")
+            except TimeoutError:  # only with a tick
+                if tick is not None:
+                    tick()
+                continue
+            for future in done:
+                yield future.result()
+                future.release()
 
     def shutdown(self, cancel: bool = False) -> None:
         client = self._client
@@ -165,13 +234,23 @@ class DaskExecutor(Executor):
             self._cluster = None
 
 
-def make_executor(workers: int | None = None, dask: str | None = None) -> Executor:
+def make_executor(workers: int | None = None, dask: str | None = None,
+                  initializer: Initializer | None = None, initargs: tuple = ()) -> Executor:
     """The executor the command line asks for: Dask when ``dask`` is given, else a process
-    pool of ``workers`` (default: every core), or this process for one worker.
+    pool of ``workers`` (default: every core), or this process for one worker; the local
+    ones run ``initializer(*initargs)`` once per worker process.
+
+    Raises:
+        ConfigError: fewer than one worker.
+        ValueError: an initializer with ``dask`` (Dask workers are not started here).
     """
     if dask:
+        if initializer is not None:
+            raise ValueError("a worker initializer needs a local executor")
         return DaskExecutor(dask, workers)
     n = default_workers() if workers is None else workers
     if n < 1:
         raise ConfigError(f"--workers {n}; expected >= 1", "--workers")
-    return SerialExecutor() if n == 1 else PoolExecutor(n)
+    if n == 1:
+        return SerialExecutor(initializer, initargs)
+    return PoolExecutor(n, initializer, initargs)
