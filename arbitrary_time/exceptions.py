@@ -100,6 +100,12 @@ class SimulationError(ArbitraryTimeError):
         self.result = result
 
 
+class WorkerLost(SimulationError):
+    """A worker process of a local pool died (e.g. killed by the OOM killer) while runs were
+    in flight; the run it held is lost, so the job stops instead of waiting for it forever.
+    """
+
+
 class SimulationDiverged(SimulationError):
     """A non-finite or huge value appeared in the state, torque or a block's state.
 

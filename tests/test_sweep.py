@@ -16,7 +16,7 @@ import pytest
 
 from arbitrary_time.cli import main
 from arbitrary_time.config import SimulationConfig
-from arbitrary_time.exceptions import EXIT_BAD_INPUT, EXIT_OK, ConfigError
+from arbitrary_time.exceptions import EXIT_BAD_INPUT, EXIT_OK, ConfigError, WorkerLost
 from arbitrary_time.model import load_robot
 from arbitrary_time.results import SimulationResult
 from arbitrary_time.sweep import (
@@ -279,6 +279,23 @@ def test_executors_tick_while_results_are_awaited(monkeypatch):
     ticks.clear()
     heartbeat()  # outside SerialExecutor.imap: nothing to tick
     assert list(SerialExecutor().imap(beating, [3])) == [3] and not ticks
+
+
+def _die_or_sleep(seconds: float) -> float:
+    """A task that kills its own worker (as the OOM killer would) when given a negative time."""
+    if seconds < 0:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(seconds)
+    return seconds
+
+
+def test_a_killed_pool_worker_stops_the_job_instead_of_hanging(monkeypatch):
+    monkeypatch.setattr(executors, "POLL_INTERVAL", 0.05)
+    start = time.monotonic()
+    with pytest.raises(WorkerLost, match="killed by signal 9"):
+        with PoolExecutor(2) as pool:
+            list(pool.imap(_die_or_sleep, [0.2, -1.0, 0.2]))
+    assert time.monotonic() - start < 30  # multiprocessing alone would wait forever
 
 
 def test_local_executors_run_the_initializer_once_per_process():

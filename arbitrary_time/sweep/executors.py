@@ -27,7 +27,7 @@ import signal
 import time
 from typing import Any, Callable, Iterable, Iterator
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, WorkerLost
 
 Work = Callable[[Any], Any]
 Tick = Callable[[], None]
@@ -130,10 +130,10 @@ class PoolExecutor(Executor):
                                                  initargs=(initializer, initargs))
 
     def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
-        results = self._pool.imap_unordered(fn, tasks, chunksize=1)
-        if tick is None:
-            return results
-        return _ticking(results, tick)
+        # multiprocessing.Pool replaces a dead worker but never re-runs its task, so the
+        # workers (its documented-as-internal ``_pool`` list) are watched while waiting
+        return _watched(self._pool.imap_unordered(fn, tasks, chunksize=1),
+                        list(self._pool._pool), tick)
 
     def shutdown(self, cancel: bool = False) -> None:
         if self._pool is None:
@@ -146,13 +146,24 @@ class PoolExecutor(Executor):
         self._pool = None
 
 
-def _ticking(results: Any, tick: Tick) -> Iterator[Any]:
-    """A multiprocessing result iterator's items, with ``tick()`` while each is awaited."""
+def _watched(results: Any, workers: list[Any], tick: Tick | None) -> Iterator[Any]:
+    """A multiprocessing result iterator's items, with ``tick()`` while each is awaited.
+
+    Raises:
+        WorkerLost: one of ``workers`` has exited (only a kill ends a pool worker early).
+    """
     while True:
         try:
             yield results.next(timeout=POLL_INTERVAL)
         except multiprocessing.TimeoutError:
-            tick()
+            dead = [w for w in workers if w.exitcode is not None]
+            if dead:
+                how = ", ".join(f"pid {w.pid} " + (f"killed by signal {-w.exitcode}"
+                                                   if w.exitcode < 0 else f"exit {w.exitcode}")
+                                for w in dead)
+                raise WorkerLost(f"a worker process died ({how}); the run it held is lost")
+            if tick is not None:
+                tick()
         except StopIteration:
             return
 
