@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from arbitrary_time.config import SimulationConfig
-from arbitrary_time.exceptions import OutputLocked, SimulationError
+from arbitrary_time.exceptions import ConfigError, OutputLocked, SimulationError
 from arbitrary_time.files import staged_directory
 from arbitrary_time.metrics import bound_for, first_entry, switch_mask, switch_times
 from arbitrary_time.paper import PaperOutputs, run_paper
-from arbitrary_time.paper.experiments import Job, paper_config, run_jobs
+from arbitrary_time.paper.experiments import Job, base_rho, paper_config, run_jobs
 from arbitrary_time.paper.figures import fig5
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
 from arbitrary_time.results import SimulationResult
@@ -288,6 +288,12 @@ def test_fig5_draws_a_run_whose_laws_declare_no_e1_bound(tmp_path):
     assert bound_for(run, "e1")[0] is None
     path = fig5(run_scalar_test(1.0), run, run, tmp_path / "fig5.png")
     assert path.read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_base_rho_refuses_a_controller_without_rho_ec1():
+    assert base_rho(SimulationConfig(controller_params={"rho_ec1": 0.2})) == 0.2
+    with pytest.raises(ConfigError, match="arbitrary_time controller"):
+        base_rho(SimulationConfig(controller="computed_torque"))
 
 
 def test_first_entry_ignores_a_start_inside_the_band():

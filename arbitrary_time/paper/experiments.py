@@ -17,8 +17,8 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from ..config import SimulationConfig
-from ..controllers import CONTROLLERS
-from ..exceptions import SimulationError
+from ..controllers import CONTROLLERS, ArbitraryTimeSMCParams
+from ..exceptions import ConfigError, SimulationError
 from ..results import SimulationResult
 from ..sweep.executors import heartbeat, make_executor, process_context
 from ..sweep.runs import RunTask, execute_run
@@ -126,8 +126,15 @@ def twolink_jobs(plan: Plan) -> list[Job]:
 
 
 def base_rho(config: SimulationConfig) -> float:
-    """ρ_ec1 of a configuration (the controller's default when not set)."""
+    """ρ_ec1 of a configuration (the controller's default when not set).
+
+    Raises:
+        ConfigError: the configuration's controller is not the arbitrary-time SMC.
+    """
     params = CONTROLLERS[config.controller].Params.from_mapping(config.controller_params)
+    if not isinstance(params, ArbitraryTimeSMCParams):
+        raise ConfigError(f"Fig. 4's ρ_ec runs need the arbitrary_time controller, "
+                          f"not {config.controller!r}", "paper.base")
     return float(params.rho_ec1)
 
 
