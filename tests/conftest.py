@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 
 import arbitrary_time as at
+
+# A suite started in the background by a non-interactive shell (``cmd &``) inherits SIGINT
+# ignored, and every process it starts would inherit that too; the tests that press Ctrl-C on
+# a child need the default, so the suite takes Python's own handler back.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
