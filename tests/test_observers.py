@@ -164,3 +164,44 @@ def test_oracle_without_truth_refuses(twolink):
 def test_no_observer_is_zero():
     r = simulate(HOLD, observer="none", duration=0.05)
     assert np.array_equal(r["tau_ext_hat"], np.zeros_like(r["tau_ext_hat"]))
+
+
+def _gain_target(obs) -> float:
+    """αo at δo = 0 (Eq. 13): ‖ū‖/a_o + ε_o."""
+    return float(np.linalg.norm(obs.signals["u_bar"]) / obs.params.a_o + obs.params.eps_o)
+
+
+@pytest.mark.parametrize("implicit", [False, True])
+def test_gain_update_explicit_steps_past_the_target_implicit_lands_on_it(twolink, implicit):
+    """Eq. (10) with a large second layer (r_o = 2e4, h βo = 2 N m/s per step, as after a
+    long run): explicit Euler moves αo by h βo whatever δo, so it chatters around its target
+    by ±h βo; the implicit update lands on δo = 0 once a step reaches it. The compiled step
+    and its numpy twin agree on both (1e-12).
+    """
+    h = 1e-4
+    obs, twin = (make_observer("arbitrary_time", twolink, h,
+                               {"implicit_gain_update": implicit}) for _ in range(2))
+    q, dq = np.array([0.3, -0.2]), np.zeros(2)  # at rest, gravity compensated ...
+    terms = twolink.terms(q, dq)
+    obs.reset(q, dq, terms)
+    obs.signals["r_o"][:] = 2e4
+    offsets: list[float] = []
+    steps: list[float] = []
+    alphas: list[float] = []
+    for k in range(50):
+        twin.signals.data[:] = obs.signals.data
+        twin.source.state[:] = obs.source.state
+        tau = terms.G + np.array([0.1, 0.05]) * math.sin(30 * k * h)  # ... plus a small push
+        obs.step(q, dq, tau, terms.M, terms.C, terms.G, None)
+        twin.reference_step(q, dq, tau, terms.M, terms.C, terms.G, None)
+        np.testing.assert_allclose(twin.signals.data, obs.signals.data, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(obs.signals.data).max()))
+        offsets.append(float(obs.signals["alpha_o"][0]) - _gain_target(obs))
+        steps.append(h * (obs.params.beta_od + float(obs.signals["r_o"][0])))
+        alphas.append(float(obs.signals["alpha_o"][0]))
+    if implicit:  # on the target from the first step that reaches it
+        assert np.abs(offsets[10:]).max() < 1e-9
+    else:  # a full step h βo (about 2) every period, or down to the clamp at 0
+        moved, after = np.abs(np.diff(alphas[10:])), np.array(alphas[11:])
+        assert np.all(np.isclose(moved, steps[11:], rtol=1e-9, atol=0) | (after == 0.0))
+        assert np.mean(np.abs(offsets[10:])) > 0.5  # never resting on the target

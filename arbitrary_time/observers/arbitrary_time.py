@@ -11,7 +11,9 @@ with :math:`\alpha_o` adapted by the dual-layer law (10)-(14) (paper-notes §8).
 Extension beyond the paper (off by default): with ``freeze_on_saturation`` the adaptation
 (10)-(12) stops, :math:`\dot\alpha_o = \dot r_o = 0`, over every period whose applied torque
 was clipped at the actuator limits, so that αo does not wind up while the controller cannot
-act (see ``docs/robustness.md``).
+act (see ``docs/robustness.md``). With ``implicit_gain_update`` (also off by default) Eq. (10)
+is advanced by implicit instead of explicit Euler: αo lands on δo = 0 when one step of h βo
+reaches it, which removes the numerical chatter of αo that grows with ro (paper-notes §8).
 """
 
 from __future__ import annotations
@@ -35,9 +37,9 @@ LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "a
 #: constants of the compiled step: parameters by their field names, then derived values
 CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
              "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain",
-             "freeze_on_saturation")
+             "freeze_on_saturation", "implicit_gain_update")
 (T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
- SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION) = range(14)
+ SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION, IMPLICIT_GAIN_UPDATE) = range(15)
 
 
 @njit(cache=True)
@@ -78,8 +80,11 @@ def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, sc, saturated, 
         if abs(delta) > c[DELTA_OD]:
             r_o[j] += h * c[GAMMA_O] * abs(delta)
         beta = c[BETA_OD] + r_o[j]
-        sgn = 1.0 if delta > 0 else (-1.0 if delta < 0 else 0.0)
-        alpha[j] = max(0.0, alpha[j] - h * beta * sgn)
+        if c[IMPLICIT_GAIN_UPDATE] != 0.0 and abs(delta) <= h * beta:
+            alpha[j] = max(0.0, alpha[j] - delta)  # implicit Euler: lands on delta_o = 0
+        else:
+            sgn = 1.0 if delta > 0 else (-1.0 if delta < 0 else 0.0)
+            alpha[j] = max(0.0, alpha[j] - h * beta * sgn)
     for i in range(n):
         w_prev[i] = w[i]
 
@@ -115,6 +120,10 @@ class ArbitraryTimeParams(Params):
                                       choices=("sigma", "p"))
     freeze_on_saturation: bool = param(False, doc="EXTENSION beyond the paper: stop the alpha_o "
                                                   "adaptation while the torque is saturated")
+    implicit_gain_update: bool = param(False, doc="discretize Eq. (10) by implicit Euler: "
+                                                  "alpha_o lands on delta_o = 0 when a step "
+                                                  "h beta_o reaches it, instead of stepping "
+                                                  "+-h beta_o past it (no numerical chatter)")
 
 
 class ArbitraryTimeObserver(Observer):
@@ -194,4 +203,7 @@ class ArbitraryTimeObserver(Observer):
         s["r_o"][:] = s["r_o"] + np.where(np.abs(delta) > prm.delta_od,
                                           h * prm.gamma_o * np.abs(delta), 0.0)
         beta = prm.beta_od + s["r_o"]                                 # (11)
-        alpha[:] = np.maximum(0.0, alpha - h * beta * np.sign(delta))  # (10), clamped at 0
+        step = h * beta * np.sign(delta)                             # (10), explicit Euler
+        if prm.implicit_gain_update:  # implicit Euler: alpha_o' in -beta_o Sgn(delta_o(k+1))
+            step = np.where(np.abs(delta) <= h * beta, delta, step)
+        alpha[:] = np.maximum(0.0, alpha - step)                     # clamped at 0
