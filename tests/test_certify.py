@@ -132,3 +132,14 @@ def test_certify_check_exits_7_when_the_horizon_is_too_short(tmp_path, capsys):
 def test_certify_bad_arguments(args, tmp_path, capsys):
     assert main(["certify", *args, "--out", str(tmp_path / "x")]) in (2, 3)
     assert capsys.readouterr().err.startswith("error:")
+
+
+def test_implicit_gain_example_is_the_shipped_certificate_with_one_change():
+    import tomllib
+
+    root = Path(__file__).resolve().parent.parent
+    shipped = tomllib.loads((root / "arbitrary_time/sweep/specs/certify_twolink.toml").read_text())
+    example = tomllib.loads((root / "examples/certify_implicit_gain.toml").read_text())
+    assert example["base"].pop("observer_params") == {"implicit_gain_update": True}
+    assert example["sweep"].pop("name") != shipped["sweep"].pop("name")
+    assert example == shipped
