@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from arbitrary_time.cli import main
-from arbitrary_time.exceptions import EXIT_CLAIMS_FAILED, EXIT_OK, ConfigError
+from arbitrary_time.exceptions import EXIT_CLAIMS_FAILED, EXIT_OK, ConfigError, OutputError
 from arbitrary_time.simulation import simulate
 from arbitrary_time.study import run_study
 from arbitrary_time.study.grid import AXES, base_config, cell_config, cells, settings
@@ -76,6 +76,24 @@ def test_study_writes_table_json_report_and_figures(tmp_path):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ConfigError):
         run_study(tmp_path / "x", quick=True, axes=("no_such_axis",))
+    folder = tmp_path / "s"  # one published unit, nothing left beside it
+    assert json.loads((folder / ".published").read_text()) == sorted(
+        p.name for p in folder.iterdir() if p.name != ".published")
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".s")) == [".s.lock"]
+
+
+def test_study_into_a_folder_of_other_files_is_refused_before_any_run(tmp_path, monkeypatch):
+    import arbitrary_time.study as study
+
+    def no_runs(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(study, "run_jobs", no_runs)
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "draft.txt").write_text("mine")
+    with pytest.raises(OutputError, match="draft.txt"):
+        run_study(tmp_path / "notes", quick=True)
+    assert (tmp_path / "notes" / "draft.txt").read_text() == "mine"
 
 
 def test_study_check_exit_code(tmp_path, capsys):

@@ -4,7 +4,9 @@ A grid of real-world errors (:mod:`.grid`: mass error, payload, friction, noise,
 delay, control period) is run for every observer variant (the paper's observer with each ṗ
 source, the classical momentum observer) and controller (the paper's, computed torque); each
 cell is measured (:mod:`.measure`) and the study writes ``study.csv``, ``study.json``,
-heat maps and a plain-words ``report.md`` (:mod:`.outputs`).
+heat maps and a plain-words ``report.md`` (:mod:`.outputs`). The folder is one unit, like
+the paper's: written into a hidden sibling and swapped in at the end
+(:func:`~arbitrary_time.files.staged_directory`), locked while the study runs.
 
 Execution: the runs go through :func:`arbitrary_time.paper.experiments.run_jobs`, which
 schedules them on the executors of ``atc-sim sweep`` (a process pool with one worker per core
@@ -18,9 +20,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from ..files import output_lock, staged_directory
 from ..paper.experiments import Job, run_jobs
 from ..sweep.executors import default_workers
-from .grid import AXES, cell_config, cells
+from .grid import AXES, CONTROLLERS, PAIRS, cell_config, cells
 from .grid import base_config as nominal
 from .measure import cell_metrics
 
@@ -63,9 +66,12 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
         workers: worker processes (default: every core).
         progress: ``progress(label, fraction)`` while the runs go.
         command: the command line, recorded in the outputs.
-    """
-    from .outputs import write_outputs  # matplotlib: only when a study runs
 
+    Raises:
+        ConfigError: an unknown axis.
+        OutputLocked: another study is writing ``out_dir``.
+        OutputError: ``out_dir`` holds files that are not a study's.
+    """
     start = time.perf_counter()
     unknown = sorted(set(axes or ()) - set(AXES))
     if unknown:
@@ -73,6 +79,33 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
 
         raise ConfigError(f"unknown study axis {unknown}; choose from {', '.join(AXES)}",
                           "study --axes")
+    out_dir = Path(out_dir)
+    with output_lock(out_dir), staged_directory(out_dir, study_files()) as stage:
+        written, rows = _run_into(stage, robot, lock, quick, duration, axes, workers,
+                                  progress, command, start)
+    if progress is not None:
+        progress("report", 1.0)
+    failed = sum(not r["holds"] for r in rows)
+    return StudyOutputs(out_dir / written["csv"].name, out_dir / written["json"].name,
+                        out_dir / written["report"].name,
+                        {k: out_dir / v.name for k, v in written["figures"].items()},
+                        failed, len(rows))
+
+
+def study_files() -> frozenset[str]:
+    """Every file name a study folder may hold (its table, report and figures)."""
+    return frozenset({"study.csv", "study.json", "report.md",
+                      *(f"study_{c}.png" for c in CONTROLLERS),
+                      *(f"pair_{a}_{b}.png" for a, b in PAIRS)})
+
+
+def _run_into(folder: Path, robot: str, lock: tuple[str, ...] | None, quick: bool,
+              duration: float | None, axes: tuple[str, ...] | None, workers: int | None,
+              progress: Progress | None, command: str,
+              start: float) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Run the grid and write its outputs into ``folder``; returns (paths, rows)."""
+    from .outputs import write_outputs  # matplotlib: only when a study runs
+
     horizon = duration or (QUICK_DURATION if quick else FULL_DURATION)
     base = nominal(robot, horizon)
     if lock is not None:
@@ -91,12 +124,7 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
             "cells": len(rows), "workers": workers, "command": command,
             "wall_time_s": round(time.perf_counter() - start, 1),
             "nominal": base.to_dict()}
-    written = write_outputs(Path(out_dir), rows, meta)
-    if progress is not None:
-        progress("report", 1.0)
-    failed = sum(not r["holds"] for r in rows)
-    return StudyOutputs(written["csv"], written["json"], written["report"],
-                        written["figures"], failed, len(rows))
+    return write_outputs(folder, rows, meta), rows
 
 
 __all__ = ["StudyOutputs", "run_study"]
