@@ -318,19 +318,20 @@ def staged_directory(target: str | Path,
     except OSError as exc:
         raise _io_error("save the results", exc, target) from exc
     try:
-        yield new
-        names = sorted(p.name for p in new.iterdir())
-        if os.path.lexists(target):
-            _check_replaceable(target, set(replaceable) | set(names))
-        os.chmod(new, 0o777 & ~_current_umask())
-        for name in names:
-            _fsync_file(new / name)
-        _write_synced(new / MANIFEST, json.dumps(names).encode())
-        fsync_directory(new)
-        _switch(new, target)
-        fsync_directory(target.parent)
-    except OSError as exc:
-        raise _io_error("save the results", exc, target) from exc
+        yield new  # the caller's errors pass unchanged; only publishing's are I/O errors
+        try:
+            names = sorted(p.name for p in new.iterdir())
+            if os.path.lexists(target):
+                _check_replaceable(target, set(replaceable) | set(names))
+            os.chmod(new, 0o777 & ~_current_umask())
+            for name in names:
+                _fsync_file(new / name)
+            _write_synced(new / MANIFEST, json.dumps(names).encode())
+            fsync_directory(new)
+            _switch(new, target)
+            fsync_directory(target.parent)
+        except OSError as exc:
+            raise _io_error("save the results", exc, target) from exc
     finally:
         if os.path.lexists(new):
             shutil.rmtree(new, ignore_errors=True)

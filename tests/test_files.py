@@ -80,3 +80,10 @@ def test_staged_directory_refuses_a_foreign_folder_before_the_work(tmp_path: Pat
         with staged_directory(target, frozenset({"report.md"})):
             ran.append(True)
     assert ran == [] and (target / "thesis.tex").read_text() == "mine"
+
+
+def test_staged_directory_passes_the_callers_errors_unchanged(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):  # not turned into "cannot save the results"
+        with staged_directory(tmp_path / "out"):
+            open(tmp_path / "no" / "such" / "input")
+    assert list(tmp_path.iterdir()) == []
