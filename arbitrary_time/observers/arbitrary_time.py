@@ -120,10 +120,11 @@ class ArbitraryTimeParams(Params):
                                       choices=("sigma", "p"))
     freeze_on_saturation: bool = param(False, doc="EXTENSION beyond the paper: stop the alpha_o "
                                                   "adaptation while the torque is saturated")
-    implicit_gain_update: bool = param(False, doc="discretize Eq. (10) by implicit Euler: "
-                                                  "alpha_o lands on delta_o = 0 when a step "
-                                                  "h beta_o reaches it, instead of stepping "
-                                                  "+-h beta_o past it (no numerical chatter)")
+    implicit_gain_update: bool = param(False, doc="EXTENSION beyond the paper: advance Eq. (10) "
+                                                  "by implicit Euler, alpha_o landing on "
+                                                  "delta_o = 0 when a step h beta_o reaches it "
+                                                  "instead of stepping past it (no numerical "
+                                                  "chatter)")
 
 
 class ArbitraryTimeObserver(Observer):
