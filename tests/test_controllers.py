@@ -102,9 +102,11 @@ def test_panda_joint_spring_closed_loop(panda, offset):
     after convergence the observer's alpha_o h chatter, multiplied by its large M^{-1}, holds
     |s_ec| near 1e-3..3e-3 (Phi_e2(s) = M^{-1} (tau_ext - v_F), paper-notes §9): we bound the
     tail at 1e-2 only. Lemma 1's s_ec bound from |s_ec(0)| (1.12 s) is not met there: the
-    1e-3-band settling time is 2.54 s.
+    1e-3-band settling time is 2.54 s. Every assertion covers the paper's whole 10 s horizon
+    (measured over it: max tracking error after 3 s 7.7e-5 rad, force error after 2 s 2.4e-3
+    N m, |s_ec| after 2 s 2.9e-3 rad/s, at both offsets).
     """
-    r = simulate(SimulationConfig(robot="panda", initial_offset=offset, duration=3.2,
+    r = simulate(SimulationConfig(robot="panda", initial_offset=offset, duration=PAPER_HORIZON,
                                   environment_params={"sign": "paper"}),
                  model=panda)
     t, e = r.t, tracking_error(r)
