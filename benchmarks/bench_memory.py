@@ -79,8 +79,9 @@ result = sim.run()
 cur2, peak2 = tracemalloc.get_traced_memory()
 out["run: peak above build"] = (peak2 - cur) / 2**20
 out["run: held after (result + buffers)"] = (cur2 - cur) / 2**20
+chunk = np.arange(REFERENCE_CHUNK) * sim.h  # the times of one chunk, as the loop makes them
 out["reference chunk (q_d, dq_d, ddq_d) + t"] = (sum(
-    a.nbytes for a in sim.reference.sample(sim.t[:REFERENCE_CHUNK])) + sim.t.nbytes) / 2**20
+    a.nbytes for a in sim.reference.sample(chunk)) + chunk.nbytes) / 2**20
 print(json.dumps(out))
 """
 

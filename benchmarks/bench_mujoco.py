@@ -192,7 +192,7 @@ def numpy_run(sim: Simulator, plant) -> dict[str, np.ndarray]:
     m, d = robot.model, robot.model.createData()
     crba, cor, grav = pin.crba, pin.computeCoriolisMatrix, pin.computeGeneralizedGravity
     h, n_steps, every, nv = sim.h, sim.n_steps, sim.record_every, robot.nv
-    q_d, dq_d, ddq_d = sim.reference.sample(sim.t)
+    q_d, dq_d, ddq_d = sim.reference.sample(np.arange(n_steps) * h)  # t_k = k h
     qe = sim.environment.qe
     zeta = math.exp(BAND ** RHO_EC1) * BAND ** (1 - RHO_EC1) / (T_EC1 * RHO_EC1)
     k1, k2 = zeta * (2 - RHO_EC1) / BAND, zeta * (RHO_EC1 - 1) / BAND ** 2

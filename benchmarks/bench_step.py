@@ -166,7 +166,7 @@ def breakdown(sim: Simulator, n: int = 20000) -> list[tuple[str, float]]:
     columns = [sig.recorded_columns() for sig in signals]
     records = [np.zeros((1, c.size)) for c in columns]
     check = (sim.sim.data, obs.signals.data, adm.signals.data, ctrl.signals.data)
-    q_d, dq_d, ddq_d = sim.reference.sample(sim.t[:1])
+    q_d, dq_d, ddq_d = sim.reference.sample(np.zeros(1))  # the reference at t = 0
 
     from arbitrary_time.simulation import DIVERGENCE_LIMIT, _first_bad, _record
 
@@ -244,13 +244,23 @@ def ablated_us(sim: Simulator, patches: Sequence[tuple[object, str, Callable]]) 
 
 
 def ablation(sim: Simulator, repeats: int) -> list[tuple[str, float, object]]:
-    """(variant, µs per step, marginal µs) for the full run and each part left out."""
+    """(variant, µs per step, marginal µs) for the full run and each part left out.
+
+    A run without its controller (the arm falls) or without its plant (the state frozen
+    while the torque acts) leaves the physics and grows without bound, which the divergence
+    check would stop; so every variant but the full run also leaves the check out, and each
+    part's marginal cost is taken against the run without the check.
+    """
     parts = _ablations(sim)
-    fns: dict[str, Callable[[], float]] = {"Simulator.run": lambda: ablated_us(sim, ())}
-    fns.update({f"without {p}": (lambda ps=ps: ablated_us(sim, ps)) for p, ps in parts.items()})
+    check = parts.pop("check")
+    fns: dict[str, Callable[[], float]] = {"Simulator.run": lambda: ablated_us(sim, ()),
+                                           "without check": lambda: ablated_us(sim, check)}
+    fns.update({f"without check and {p}": (lambda ps=ps: ablated_us(sim, check + ps))
+                for p, ps in parts.items()})
     best = interleaved_min(fns, repeats)
-    full = best["Simulator.run"]
-    return [(k, v, "(reference)" if k == "Simulator.run" else full - v)
+    full, unchecked = best["Simulator.run"], best["without check"]
+    return [(k, v, "(reference)" if k == "Simulator.run"
+             else full - v if k == "without check" else unchecked - v)
             for k, v in best.items()]
 
 
@@ -353,7 +363,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows_a = ablation(sim, args.repeats)
             print(f"\n## {robot}: marginal cost of each part inside the loop [us per step] "
                   f"(Simulator.run with the part replaced by a no-op; min of {args.repeats})")
-            print(table(["variant", "us/step", "marginal = full - variant"], rows_a))
+            print(table(["variant", "us/step", "marginal (check: full - variant; others: "
+                         "without check - variant)"], rows_a))
 
     if not args.no_paper:
         dur = args.paper_duration
