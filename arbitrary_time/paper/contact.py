@@ -77,11 +77,12 @@ def recovery_times(result) -> list[float | None]:
     """
     t = result["t"]
     err = metrics.error_norm(result, "force_error")
+    band = metrics.BANDS["force_error"][0]
     out: list[float | None] = []
     for s in metrics.switch_times(result):
         k, end = int(np.searchsorted(t, s)), int(np.searchsorted(t, s + 0.4))
-        back = _back_in_band(t[k:end], err[k:end], "force_error")
-        out.append(None if back is None else back + float(t[k] - s))
+        back = metrics.settling_time(t[k:end], err[k:end], band)
+        out.append(None if back is None else back - float(s))
     return out
 
 
@@ -130,31 +131,15 @@ def settling_after_touch(result) -> dict[str, float | None] | None:
     s_ec = metrics.error_norm(result, "s_ec")[k:]
     e1 = metrics.error_norm(result, "e1")[k:]
     i, j = int(np.argmax(s_ec)), int(np.argmax(e1))
+    s_ec_back = metrics.first_entry(t[k + i:], s_ec[i:], metrics.BANDS["s_ec"][0])
+    e1_back = metrics.first_entry(t[k + j:], e1[j:], metrics.BANDS["e1"][0])
     return {"s_ec_peak": float(s_ec[i]), "s_ec_peak_after_touch_s": float(t[k + i] - t[k]),
-            "s_ec_back_after_peak_s": _reaches_band(t[k + i:], s_ec[i:], "s_ec"),
+            "s_ec_back_after_peak_s": None if s_ec_back is None else s_ec_back - t[k + i],
             "s_ec_bound_from_peak_s": settling_time_bound(float(s_ec[i]),
                                                           float(params["T_ec2"]),
                                                           float(params["rho_ec2"])),
-            "e1_back_after_touch_s": _reaches_band(t[k + j:], e1[j:], "e1", t[k]),
+            "e1_back_after_touch_s": None if e1_back is None else e1_back - t[k],
             "e1_bound_s": float(params["T_ec1"]) + float(params["T_ec2"])}
-
-
-def _reaches_band(t: np.ndarray, x: np.ndarray, quantity: str,
-                  start: float | None = None) -> float | None:
-    """Time from ``start`` (default t[0]) until ``x`` first enters the band of ``quantity``
-    (None: never).
-    """
-    inside = np.nonzero(x < metrics.BANDS[quantity][0])[0]
-    return None if inside.size == 0 else float(t[inside[0]] - (t[0] if start is None
-                                                                 else start))
-
-
-def _back_in_band(t: np.ndarray, x: np.ndarray, quantity: str) -> float | None:
-    """Time from t[0] until ``x`` is inside the band of ``quantity`` for good (None: never)."""
-    above = np.nonzero(x >= metrics.BANDS[quantity][0])[0]
-    if above.size == 0:
-        return 0.0
-    return float(t[above[-1] + 1] - t[0]) if above[-1] + 1 < t.size else None
 
 
 def tolerance_claim(claim_id: str, section: str, text: str, measured: float | None,
