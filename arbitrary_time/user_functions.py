@@ -76,6 +76,23 @@ def _with_function(params: Any, fn: Callable[..., Any]) -> dict[str, Any]:
     return {**values, "function": import_path(fn)}
 
 
+def _resolve(block: Any, fn: Callable[..., Any] | None,
+             section: str) -> tuple[Callable[..., Any], str]:
+    """The block's function (``fn``, or the one its ``function`` parameter names) and how
+    messages name it.
+
+    Raises:
+        ConfigError: neither is given, or the import path does not resolve.
+    """
+    owner, path = block.Params.owner, block.params.function
+    if fn is None:
+        if not path:
+            raise ConfigError(f"{section} 'function' needs {section}_params.function = "
+                              "'module:name' (or pass the function from Python)", owner)
+        fn = load_function(path, owner)
+    return fn, f"{owner} {path}"
+
+
 def _vector(value: Any, n: int, what: str, owner: str, t: float,
             finite: bool = True) -> np.ndarray:
     """``value`` as a float vector of n entries (finite if ``finite``), or a ConfigError."""
@@ -124,16 +141,9 @@ class FunctionTorque(Environment):
         if fn is not None:
             params = _with_function(params, fn)
         super().__init__(model, params)
-        if fn is None:
-            if not self.params.function:
-                raise ConfigError("environment 'function' needs environment_params.function "
-                                  "= 'module:name' (or pass the function from Python)",
-                                  self.Params.owner)
-            fn = load_function(self.params.function, self.Params.owner)
-        self.fn = fn
-        self._where = f"{self.Params.owner} {self.params.function}"
+        self.fn, self._where = _resolve(self, fn, "environment")
         zero = np.zeros(model.nv)
-        _vector(fn(0.0, model.home(), zero.copy()), self.nv, "tau_ext", self._where, 0.0)
+        _vector(self.fn(0.0, model.home(), zero.copy()), self.nv, "tau_ext", self._where, 0.0)
 
     def torque(self, t, q, dq, out) -> None:
         """Call the function (on copies of q, q̇); a non-finite value is left to the
@@ -162,14 +172,7 @@ class FunctionReference(Reference):
         if fn is not None:
             params = _with_function(params, fn)
         super().__init__(model, params)
-        if fn is None:
-            if not self.params.function:
-                raise ConfigError("reference 'function' needs reference_params.function = "
-                                  "'module:name' (or pass the function from Python)",
-                                  self.Params.owner)
-            fn = load_function(self.params.function, self.Params.owner)
-        self.fn = fn
-        self._where = f"{self.Params.owner} {self.params.function}"
+        self.fn, self._where = _resolve(self, fn, "reference")
         self.joint_coordinates(np.zeros(1))  # probe: fail early
 
     def joint_coordinates(self, t):
