@@ -2,8 +2,9 @@
 
 Block cases drawn from the registries (the contract and twin tests take their cases from
 here, so a newly registered block is covered without editing a test) and fault injection
-into a running simulation (``Simulator.run(faults=[Fault(...)])``), and the special files
-(FIFO, ``/dev/zero``, folder, symlink loop, sparse huge file) that every reader must refuse.
+into a running simulation (``Simulator.run(faults=[Fault(...)])``), the special files
+(FIFO, ``/dev/zero``, folder, symlink loop, sparse huge file) that every reader must refuse,
+and the textbook natural spline that the CSV reference is checked (and benchmarked) against.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import math
 import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
+
+import numpy as np
 
 from .exceptions import ConfigError
 from .parameters import Params
@@ -120,3 +123,21 @@ def make_special_file(path: Path, kind: str) -> Path:
     else:
         raise ValueError(f"unknown special file kind {kind!r}")
     return path
+
+
+def dense_natural_curvatures(knots: np.ndarray, y: np.ndarray) -> np.ndarray:
+    r"""Knot curvatures M of the natural cubic spline through (knots, y), by a dense n × n solve.
+
+    .. math:: h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1}
+              = 6 (s_i - s_{i-1}), \quad M_0 = M_{n-1} = 0
+
+    with :math:`h_i` the knot spacings and :math:`s_i` the chord slopes: the textbook form,
+    independent of scipy (the CSV reference's implementation before it), O(n²) memory.
+    """
+    n, h = len(knots), np.diff(knots)
+    A, rhs = np.zeros((n, n)), np.zeros_like(y)
+    A[0, 0] = A[-1, -1] = 1.0
+    for i in range(1, n - 1):
+        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1], 2 * (h[i - 1] + h[i]), h[i]
+        rhs[i] = 6 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
+    return np.linalg.solve(A, rhs)

@@ -26,6 +26,7 @@ import numpy as np
 from arbitrary_time.model import load_robot
 from arbitrary_time.references import make_reference
 from arbitrary_time.simulation import REFERENCE_CHUNK
+from arbitrary_time.testing import dense_natural_curvatures
 
 H = 1e-4  # [s] control period of the sampling
 
@@ -37,17 +38,6 @@ def write_csv(path: Path, rows: int) -> Path:
         fh.write("t,j1,j2\n")
         np.savetxt(fh, np.column_stack([t, theta]), delimiter=",", fmt="%.17g")
     return path
-
-
-def dense_curvatures(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """The former implementation: the natural spline's knot curvatures by a dense solve."""
-    n, h = len(t), np.diff(t)
-    A, rhs = np.zeros((n, n)), np.zeros_like(y)
-    A[0, 0] = A[-1, -1] = 1.0
-    for i in range(1, n - 1):
-        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1], 2 * (h[i - 1] + h[i]), h[i]
-        rhs[i] = 6 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
-    return np.linalg.solve(A, rhs)
 
 
 def build_and_sample(model, path: Path) -> int:
@@ -92,7 +82,7 @@ def main() -> None:
         data = np.loadtxt(write_csv(Path(tmp) / "dense.csv", n), delimiter=",", skiprows=1)
         from scipy.interpolate import CubicSpline
 
-        dense_s, dense_mb = measure(lambda: dense_curvatures(data[:, 0], data[:, 1:]), 1)
+        dense_s, dense_mb = measure(lambda: dense_natural_curvatures(data[:, 0], data[:, 1:]), 1)
         ours_s, ours_mb = measure(
             lambda: CubicSpline(data[:, 0], data[:, 1:], axis=0, bc_type="natural"),
             args.repeats)

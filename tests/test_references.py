@@ -9,6 +9,7 @@ import pytest
 
 from arbitrary_time.exceptions import ConfigError
 from arbitrary_time.references import make_reference
+from arbitrary_time.testing import dense_natural_curvatures
 
 D = 1e-5  # [s] central-difference step: truncation D^2/6 |x'''| ~ 1e-10, rounding ~1e-11
 
@@ -117,17 +118,10 @@ def test_csv_spline_interpolates_and_is_c2(request, tmp_path, robot):
 
 
 def _dense_natural_spline(knots, y, t):
-    """Independent reference: the textbook natural spline, its knot curvatures M from the full
-    n x n system (h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1} = 6 (slope_i - slope_{i-1}),
-    M_0 = M_{n-1} = 0) by a dense solve, evaluated piecewise (the implementation before scipy).
+    """Independent reference: the textbook natural spline, its knot curvatures by a dense
+    solve (:func:`~arbitrary_time.testing.dense_natural_curvatures`), evaluated piecewise.
     """
-    n, h = len(knots), np.diff(knots)
-    A, rhs = np.zeros((n, n)), np.zeros_like(y)
-    A[0, 0] = A[-1, -1] = 1.0
-    for i in range(1, n - 1):
-        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1], 2 * (h[i - 1] + h[i]), h[i]
-        rhs[i] = 6 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
-    m = np.linalg.solve(A, rhs)
+    n, m = len(knots), dense_natural_curvatures(knots, y)
     i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, n - 2)
     hi = (knots[i + 1] - knots[i])[:, None]
     a = (knots[i + 1][:, None] - t[:, None]) / hi
