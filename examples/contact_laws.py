@@ -15,10 +15,13 @@ approach by S seconds (a slower touch; the later phases shift by S).
 ``--observer-times T ...`` runs the task once per T with the observer's designed settling
 times T_o1 = T_o2 = T (the method's own knob; the paper uses 1 s) and adds T and whether the
 first recovery is within it, so that the arbitrary-time promise is measured at a contact
-switch. Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
+switch. ``--extensions NAME ...`` switches on observer extensions beyond the paper, e.g. the
+implicit-Euler steps ``implicit_injection`` (paper-notes §13) and ``implicit_gain_update``
+(§8). Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
 
     python examples/contact_laws.py [--robots panda ur5] [--laws kelvin_voigt hunt_crossley]
                                     [--approach-extra 3] [--observer-times 1 0.1 0.01]
+                                    [--extensions implicit_injection]
 """
 
 
@@ -50,24 +53,31 @@ LAWS = {"kelvin_voigt": {"law": "kelvin_voigt"},
 BEFORE_LIFT = 0.5  # [s] window before lift-off in which the force error's peak is reported
 
 
-def config(robot: str, law: str, extra: float, observer_time: float | None = None):
+EXTENSIONS = ("implicit_injection", "implicit_gain_update", "freeze_on_saturation")
+
+
+def config(robot: str, law: str, extra: float, observer_time: float | None = None,
+           extensions: tuple[str, ...] = ()):
     """press_slide_release on ``robot`` with the plane ``law``, approach longer by ``extra`` s,
-    and T_o1 = T_o2 = ``observer_time`` [s] (None: the paper's).
+    T_o1 = T_o2 = ``observer_time`` [s] (None: the paper's) and the observer's boolean
+    ``extensions`` switched on.
     """
     base = scenario_config("press_slide_release", robot)
     times = [t if i < 2 else t + extra for i, t in enumerate(base.reference_params["times"])]
     observer = dict(base.observer_params)
     if observer_time is not None:
         observer.update(T_o1=observer_time, T_o2=observer_time)
+    observer.update(dict.fromkeys(extensions, True))
     return dataclasses.replace(
         base, duration=base.duration + extra, observer_params=observer,
         environment_params={**base.environment_params, **LAWS[law]},
         reference_params={**base.reference_params, "times": times})
 
 
-def measure(robot: str, law: str, extra: float, observer_time: float | None = None) -> dict:
+def measure(robot: str, law: str, extra: float, observer_time: float | None = None,
+            extensions: tuple[str, ...] = ()) -> dict:
     """The contact metrics of one run."""
-    result = simulate(config(robot, law, extra, observer_time))
+    result = simulate(config(robot, law, extra, observer_time, extensions))
     t, f = result["t"], normal_forces(result)[0]
     a, b = PRESS_PHASES.judged_window()
     judged = (t >= a + extra) & (t <= b + extra)
@@ -80,6 +90,7 @@ def measure(robot: str, law: str, extra: float, observer_time: float | None = No
     bound = metrics.bound_for(result, "force_error")[0]
     first = recovery_times(result)[0]
     return {"robot": robot, "law": law, "T_o": f"{bound:g} s",
+            "extensions": ", ".join(extensions) or "none",
             "first recovery within T_o": first is not None and bound is not None
             and first <= bound,
             "touch speed": f"{1e3 * speed:.1f} mm/s",
@@ -100,11 +111,14 @@ def main() -> None:
     parser.add_argument("--approach-extra", type=float, default=0.0, metavar="S")
     parser.add_argument("--observer-times", type=float, nargs="+", default=[None],
                         metavar="T", help="T_o1 = T_o2 [s] of each run (default: the paper's)")
+    parser.add_argument("--extensions", nargs="+", choices=EXTENSIONS, default=[],
+                        metavar="NAME", help="observer extensions to switch on")
     args = parser.parse_args()
     for robot in args.robots:
         for law in args.laws:
             for observer_time in args.observer_times:
-                row = measure(robot, law, args.approach_extra, observer_time)
+                row = measure(robot, law, args.approach_extra, observer_time,
+                              tuple(args.extensions))
                 print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
 
 

@@ -205,3 +205,36 @@ def test_gain_update_explicit_steps_past_the_target_implicit_lands_on_it(twolink
         moved, after = np.abs(np.diff(alphas[10:])), np.array(alphas[11:])
         assert np.all(np.isclose(moved, steps[11:], rtol=1e-9, atol=0) | (after == 0.0))
         assert np.mean(np.abs(offsets[10:])) > 0.5  # never resting on the target
+
+
+@pytest.mark.parametrize("implicit", [False, True])
+def test_injection_explicit_chatters_implicit_lands_on_the_residual(twolink, implicit):
+    """Eq. (8)'s sign term under a constant push at rest (T_o1 = T_o2 = 0.01 s so that the
+    estimate converges within the 0.1 s run): explicit Euler steps v_F by h αo every period,
+    so the estimate chatters around τ_ext by about αo h; the implicit step lands v_F on
+    τ_raw (= τ_ext exactly here: the momentum is constant) once a step reaches it. The
+    compiled step and its numpy twin agree on both (1e-12).
+    """
+    h = 1e-4
+    params = {"implicit_injection": implicit, "T_o1": 0.01, "T_o2": 0.01}
+    obs, twin = (make_observer("arbitrary_time", twolink, h, params) for _ in range(2))
+    q, dq = np.array([0.3, -0.2]), np.zeros(2)
+    terms = twolink.terms(q, dq)
+    obs.reset(q, dq, terms)
+    push = np.array([0.4, -0.25])
+    tau = terms.G - push  # held at rest: tau_ext = G - tau = push
+    errors, chatter = [], []
+    for _ in range(1000):
+        twin.signals.data[:] = obs.signals.data
+        twin.source.state[:] = obs.source.state
+        obs.step(q, dq, tau, terms.M, terms.C, terms.G, None)
+        twin.reference_step(q, dq, tau, terms.M, terms.C, terms.G, None)
+        np.testing.assert_allclose(twin.signals.data, obs.signals.data, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(obs.signals.data).max()))
+        errors.append(np.abs(obs.signals["tau_ext_hat"] - push).max())
+        chatter.append(h * float(obs.signals["alpha_o"][0]))
+    late, step = np.array(errors[-300:]), np.array(chatter[-300:])
+    if implicit:
+        assert late.max() < 1e-12
+    else:
+        assert late.max() > 0.3 * step.min() > 0

@@ -14,6 +14,9 @@ was clipped at the actuator limits, so that αo does not wind up while the contr
 act (see ``docs/robustness.md``). With ``implicit_gain_update`` (also off by default) Eq. (10)
 is advanced by implicit instead of explicit Euler: αo lands on δo = 0 when one step of h βo
 reaches it, which removes the numerical chatter of αo that grows with ro (paper-notes §8).
+With ``implicit_injection`` (off by default) the sign term of Eq. (8) is advanced the same
+way: v_F lands on τ_raw when one step of h αo reaches it, which removes the estimate's discrete
+chatter of about αo h per joint (paper-notes §13).
 """
 
 from __future__ import annotations
@@ -37,9 +40,10 @@ LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "a
 #: constants of the compiled step: parameters by their field names, then derived values
 CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
              "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain",
-             "freeze_on_saturation", "implicit_gain_update")
+             "freeze_on_saturation", "implicit_gain_update", "implicit_injection")
 (T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
- SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION, IMPLICIT_GAIN_UPDATE) = range(15)
+ SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION, IMPLICIT_GAIN_UPDATE,
+ IMPLICIT_INJECTION) = range(16)
 
 
 @njit(cache=True)
@@ -65,11 +69,15 @@ def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, sc, saturated, 
     # Eq. (8) injection and Eq. (14) low-pass (exact zero-order-hold update).
     phi_into(s_o, c[T_O2], c[RHO_O2], phi2_s_o)
     per_joint = alpha.shape[0] > 1
+    implicit = c[IMPLICIT_INJECTION] != 0.0
     norm2 = 0.0
     for i in range(n):
         a_i = alpha[i] if per_joint else alpha[0]
-        sgn = 1.0 if s_o[i] > 0 else (-1.0 if s_o[i] < 0 else 0.0)
-        u = -a_i * sgn - phi2_s_o[i]
+        z = s_o[i] - h * phi2_s_o[i] if implicit else s_o[i]
+        if implicit and abs(z) <= h * a_i:
+            u = -z / h - phi2_s_o[i]  # implicit Euler: v_F lands on tau_raw (s_o -> 0)
+        else:
+            u = -a_i * (1.0 if z > 0 else (-1.0 if z < 0 else 0.0)) - phi2_s_o[i]
         u_bar[i] += c[FILTER_GAIN] * (u - u_bar[i])
         norm2 += u_bar[i] * u_bar[i]
         v_f[i] += h * u
@@ -125,6 +133,12 @@ class ArbitraryTimeParams(Params):
                                                   "delta_o = 0 when a step h beta_o reaches it "
                                                   "instead of stepping past it (no numerical "
                                                   "chatter)")
+    implicit_injection: bool = param(False, doc="EXTENSION beyond the paper: advance the sign "
+                                                "term of Eq. (8) by implicit Euler, v_F "
+                                                "landing on tau_raw (s_o = 0) when a step "
+                                                "h alpha_o reaches it instead of stepping "
+                                                "past it (no discrete chatter of the "
+                                                "estimate)")
 
 
 class ArbitraryTimeObserver(Observer):
@@ -191,6 +205,9 @@ class ArbitraryTimeObserver(Observer):
         # (8) v_F' = -alpha_o sign(s_o) - Phi_2(s_o)
         s["phi2_s_o"][:] = phi_reference(s["s_o"], prm.T_o2, prm.rho_o2)
         u = -alpha * np.sign(s["s_o"]) - s["phi2_s_o"]
+        if prm.implicit_injection:  # implicit Euler: sign(s_o) in Sgn(s_o(k+1)), s_o(k+1|k) = z
+            z = s["s_o"] - h * s["phi2_s_o"]
+            u = np.where(np.abs(z) <= h * alpha, -z / h, -alpha * np.sign(z)) - s["phi2_s_o"]
         # (14) iota_o u_bar' = u - u_bar, exact zero-order-hold update
         s["u_bar"][:] = s["u_bar"] + -math.expm1(-h / prm.iota_o) * (u - s["u_bar"])
         v_f[:] = v_f + h * u
