@@ -24,6 +24,9 @@ ROWS = {
                                           "observer_params": {"rate_source": "levant"}},
     "position noise 1e-5 rad": {"sensor": {"noise_q": 1e-5}},
     "control period 1 ms (plant 0.1 ms)": {"control_period": 1e-3, "plant_step": 1e-4},
+    "control period 1 ms, implicit_injection": {
+        "control_period": 1e-3, "plant_step": 1e-4,
+        "observer_params": {"implicit_injection": True}},
     "control period 0.5 ms (plant 0.1 ms)": {"control_period": 5e-4, "plant_step": 1e-4},
     "torque limit 30 N m": {"torque_limit": [30.0]},
     "torque limit 30 N m, freeze_on_saturation": {
