@@ -134,12 +134,18 @@ def test_certify_bad_arguments(args, tmp_path, capsys):
     assert capsys.readouterr().err.startswith("error:")
 
 
-def test_implicit_gain_example_is_the_shipped_certificate_with_one_change():
+@pytest.mark.parametrize("robot, example_file, observer", [
+    ("twolink", "certify_implicit_gain.toml", {"implicit_gain_update": True}),
+    ("panda", "certify_panda_implicit_oracle.toml",
+     {"implicit_injection": True, "implicit_gain_update": True, "rate_source": "oracle"})])
+def test_certify_examples_are_the_shipped_certificates_with_observer_changes(
+        robot, example_file, observer):
     import tomllib
 
     root = Path(__file__).resolve().parent.parent
-    shipped = tomllib.loads((root / "arbitrary_time/sweep/specs/certify_twolink.toml").read_text())
-    example = tomllib.loads((root / "examples/certify_implicit_gain.toml").read_text())
-    assert example["base"].pop("observer_params") == {"implicit_gain_update": True}
+    shipped = tomllib.loads((root / f"arbitrary_time/sweep/specs/certify_{robot}.toml")
+                            .read_text())
+    example = tomllib.loads((root / "examples" / example_file).read_text())
+    assert example["base"].pop("observer_params") == observer
     assert example["sweep"].pop("name") != shipped["sweep"].pop("name")
     assert example == shipped
