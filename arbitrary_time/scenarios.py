@@ -11,6 +11,14 @@ Kelvin–Voigt (the force steps by :math:`c\,\dot d` at the touch); with the pla
 continuous there, but the force estimate recovers no faster (README, *Interaction in task
 space*; ``examples/contact_laws.py``), so the scenario keeps the simpler law.
 
+Its observer is the paper's, designed for the task (``CONTACT_OBSERVER``): the claims judge
+the force estimate outside a 20 ms window after each contact switch, so the designed settling
+times are T_o1 = T_o2 = 5 ms, a quarter of the window (at the touch the adaptive gain needs
+another 5-10 ms to grow; with 10 ms the recovery took 19-20 ms, no margin), and the sign
+term of Eq. (8) takes the implicit-Euler step, whose absence leaves a chatter of αo h per
+joint (paper-notes §13). ``paper_observer=True`` keeps the paper's values (T_o = 1 s,
+explicit step); ``atc-sim paper`` runs both.
+
 ``push``: the tool holds a set-point; a person pushes it with 10 N horizontally (raised-cosine
 ramps of 0.3 s, held 1.5 s); the arm yields :math:`F/K_d` = 2 cm and returns.
 
@@ -26,6 +34,7 @@ import numpy as np
 
 from .block import lookup
 from .config import SimulationConfig
+from .metrics import SWITCH_WINDOW
 from .model import RobotModel, load_robot
 
 SURFACE_STIFFNESS = 10_000.0  # [N/m]
@@ -36,6 +45,9 @@ SLIDE = (0.08, 0.0, 0.0)  # [m]
 PRESS_ADMITTANCE = {"Md": [3.0], "Dd": [300.0], "Kd": [3000.0]}  # [kg, N s/m, N/m]
 PUSH_FORCE = (0.0, 10.0, 0.0)  # [N]
 PUSH_ADMITTANCE = {"Md": [2.0], "Dd": [60.0], "Kd": [500.0]}
+#: the observer of press_slide_release: the paper's, settling in a quarter of the switch window
+CONTACT_OBSERVER = {"T_o1": SWITCH_WINDOW / 4, "T_o2": SWITCH_WINDOW / 4,  # [s]
+                    "implicit_injection": True}
 FORCE_TOLERANCE = 0.05  # relative: |f_n - F*| <= 5 % F* while pressing (after settling)
 SETTLE = 0.5  # [s] after the approach ends, before the force is judged
 
@@ -79,8 +91,11 @@ def press_depth(target: float = TARGET_FORCE, kd: float = PRESS_ADMITTANCE["Kd"]
     return target * (1.0 / kd + 1.0 / ke)
 
 
-def press_slide_release(robot: str, pace: float = 1.0) -> SimulationConfig:
-    """The press-slide-release task on ``robot``; ``pace`` < 1 compresses the timeline."""
+def press_slide_release(robot: str, pace: float = 1.0,
+                        paper_observer: bool = False) -> SimulationConfig:
+    """The press-slide-release task on ``robot``; ``pace`` < 1 compresses the timeline;
+    ``paper_observer``: the paper's observer values instead of ``CONTACT_OBSERVER``.
+    """
     model = load_robot(robot)
     ph = PRESS_PHASES.scaled(pace)
     x0 = _tool_position(model)
@@ -95,6 +110,7 @@ def press_slide_release(robot: str, pace: float = 1.0) -> SimulationConfig:
         robot=robot, duration=ph.end, initial_offset=0.0, reference="waypoints",
         reference_params={"points": [c for p in points for c in p], "times": times},
         admittance_model="task", admittance_params=dict(PRESS_ADMITTANCE),
+        observer_params={} if paper_observer else dict(CONTACT_OBSERVER),
         environment="contact",
         environment_params={"kind": "plane", "point": plane, "normal": [0.0, 0.0, 1.0],
                             "stiffness": SURFACE_STIFFNESS, "damping": SURFACE_DAMPING})
@@ -118,6 +134,8 @@ DESCRIPTIONS = {
 }
 
 
-def scenario_config(name: str, robot: str, pace: float = 1.0) -> SimulationConfig:
-    """The configuration of a named scenario on a registered robot."""
-    return lookup(SCENARIOS, name, "scenario")(robot, pace)
+def scenario_config(name: str, robot: str, pace: float = 1.0, **options) -> SimulationConfig:
+    """The configuration of a named scenario on a registered robot (``options``: the
+    scenario function's own keywords).
+    """
+    return lookup(SCENARIOS, name, "scenario")(robot, pace, **options)

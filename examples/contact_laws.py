@@ -12,16 +12,20 @@ excursion after the touch, the contact force's deviation from its target while j
 peak αo and the verdicts of the force and s_ec claims. ``--approach-extra S`` lengthens the
 approach by S seconds (a slower touch; the later phases shift by S).
 
-``--observer-times T ...`` runs the task once per T with the observer's designed settling
-times T_o1 = T_o2 = T (the method's own knob; the paper uses 1 s) and adds T and whether the
+The observer is the scenario's (designed for its switch windows: T_o1 = T_o2 = 5 ms and the
+implicit step of Eq. (8)); ``--paper-observer`` starts from the paper's values instead
+(T_o = 1 s, explicit step). ``--observer-times T ...`` runs the task once per T with the
+designed settling times T_o1 = T_o2 = T (the method's own knob) and adds T and whether the
 first recovery is within it, so that the arbitrary-time promise is measured at a contact
 switch. ``--extensions NAME ...`` switches on observer extensions beyond the paper, e.g. the
 implicit-Euler steps ``implicit_injection`` (paper-notes §13) and ``implicit_gain_update``
-(§8). Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
+(§8). ``--noise-dq SIGMA`` adds seeded Gaussian noise of SIGMA rad/s to the measured joint
+velocities. Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
 
     python examples/contact_laws.py [--robots panda ur5] [--laws kelvin_voigt hunt_crossley]
-                                    [--approach-extra 3] [--observer-times 1 0.1 0.01]
-                                    [--extensions implicit_injection]
+                                    [--approach-extra 3] [--paper-observer]
+                                    [--observer-times 1 0.1 0.01]
+                                    [--extensions implicit_injection] [--noise-dq 1e-5]
 """
 
 
@@ -56,28 +60,37 @@ BEFORE_LIFT = 0.5  # [s] window before lift-off in which the force error's peak 
 EXTENSIONS = ("implicit_injection", "implicit_gain_update", "freeze_on_saturation")
 
 
-def config(robot: str, law: str, extra: float, observer_time: float | None = None,
-           extensions: tuple[str, ...] = ()):
-    """press_slide_release on ``robot`` with the plane ``law``, approach longer by ``extra`` s,
-    T_o1 = T_o2 = ``observer_time`` [s] (None: the paper's) and the observer's boolean
-    ``extensions`` switched on.
-    """
-    base = scenario_config("press_slide_release", robot)
-    times = [t if i < 2 else t + extra for i, t in enumerate(base.reference_params["times"])]
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """What one run changes in press_slide_release."""
+
+    law: str = "kelvin_voigt"
+    extra: float = 0.0  # [s] longer approach
+    observer_time: float | None = None  # [s] T_o1 = T_o2 (None: the base observer's)
+    extensions: tuple[str, ...] = ()  # boolean observer options switched on
+    paper_observer: bool = False  # start from the paper's observer values
+    noise_dq: float = 0.0  # [rad/s] velocity noise
+
+
+def config(robot: str, v: Variant):
+    """press_slide_release on ``robot`` changed as ``v`` says."""
+    base = scenario_config("press_slide_release", robot, paper_observer=v.paper_observer)
+    times = [t if i < 2 else t + v.extra for i, t in enumerate(base.reference_params["times"])]
     observer = dict(base.observer_params)
-    if observer_time is not None:
-        observer.update(T_o1=observer_time, T_o2=observer_time)
-    observer.update(dict.fromkeys(extensions, True))
+    if v.observer_time is not None:
+        observer.update(T_o1=v.observer_time, T_o2=v.observer_time)
+    observer.update(dict.fromkeys(v.extensions, True))
     return dataclasses.replace(
-        base, duration=base.duration + extra, observer_params=observer,
-        environment_params={**base.environment_params, **LAWS[law]},
+        base, duration=base.duration + v.extra, observer_params=observer,
+        sensor={**base.sensor, "noise_dq": v.noise_dq} if v.noise_dq else base.sensor,
+        environment_params={**base.environment_params, **LAWS[v.law]},
         reference_params={**base.reference_params, "times": times})
 
 
-def measure(robot: str, law: str, extra: float, observer_time: float | None = None,
-            extensions: tuple[str, ...] = ()) -> dict:
+def measure(robot: str, v: Variant) -> dict:
     """The contact metrics of one run."""
-    result = simulate(config(robot, law, extra, observer_time, extensions))
+    result = simulate(config(robot, v))
+    extra = v.extra
     t, f = result["t"], normal_forces(result)[0]
     a, b = PRESS_PHASES.judged_window()
     judged = (t >= a + extra) & (t <= b + extra)
@@ -89,8 +102,12 @@ def measure(robot: str, law: str, extra: float, observer_time: float | None = No
                 for q in ("force_error", "s_ec")}
     bound = metrics.bound_for(result, "force_error")[0]
     first = recovery_times(result)[0]
-    return {"robot": robot, "law": law, "T_o": f"{bound:g} s",
-            "extensions": ", ".join(extensions) or "none",
+    observer = result.metadata["observer"]["params"]
+    judged_error = metrics.error_norm(result, "force_error")[
+        (t >= bound) & ~metrics.switch_mask(result)]
+    return {"robot": robot, "law": v.law, "T_o": f"{bound:g} s",
+            "implicit step of Eq. (8)": observer["implicit_injection"],
+            "extensions": ", ".join(v.extensions) or "none", "noise_dq": v.noise_dq,
             "first recovery within T_o": first is not None and bound is not None
             and first <= bound,
             "touch speed": f"{1e3 * speed:.1f} mm/s",
@@ -100,6 +117,7 @@ def measure(robot: str, law: str, extra: float, observer_time: float | None = No
             "pre-lift peak": f"{metrics.error_norm(result, 'force_error')[before].max():.3g} N m",
             "s_ec at touch": f"{force_error_through_inertia(result, robot)[0]:.3g} rad/s",
             "|f - F*|": f"{np.abs(f[judged] - TARGET_FORCE).max():.2g} N",
+            "median force error outside windows": f"{np.median(judged_error):.3g} N m",
             "peak alpha_o": f"{result['alpha_o'].max():.3g}",
             "force claim": verdicts["force_error"], "s_ec claim": verdicts["s_ec"]}
 
@@ -113,12 +131,17 @@ def main() -> None:
                         metavar="T", help="T_o1 = T_o2 [s] of each run (default: the paper's)")
     parser.add_argument("--extensions", nargs="+", choices=EXTENSIONS, default=[],
                         metavar="NAME", help="observer extensions to switch on")
+    parser.add_argument("--paper-observer", action="store_true",
+                        help="start from the paper's observer values, not the scenario's")
+    parser.add_argument("--noise-dq", type=float, default=0.0, metavar="SIGMA",
+                        help="velocity noise [rad/s]")
     args = parser.parse_args()
     for robot in args.robots:
         for law in args.laws:
             for observer_time in args.observer_times:
-                row = measure(robot, law, args.approach_extra, observer_time,
-                              tuple(args.extensions))
+                row = measure(robot, Variant(law, args.approach_extra, observer_time,
+                                             tuple(args.extensions), args.paper_observer,
+                                             args.noise_dq))
                 print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
 
 

@@ -26,6 +26,7 @@ from arbitrary_time.paper.experiments import Job, base_rho, paper_config, run_jo
 from arbitrary_time.paper.figures import fig5
 from arbitrary_time.paper.scalar import T_C, run_scalar_test
 from arbitrary_time.results import SimulationResult
+from arbitrary_time.scenarios import CONTACT_OBSERVER
 from arbitrary_time.simulation import simulate
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -348,24 +349,28 @@ def test_settling_after_the_touch_restarts_lemma_1_at_the_peak():
                                                  {"controller": {"params": params}})) is None
 
 
-def test_contact_tasks_are_judged(paper, claims):
-    """press_slide_release on panda and ur5: judged by the same claims as every run plus
-    the force target and the torque limits; penetration stays within a few millimetres.
+@pytest.mark.parametrize("suffix, t_o2, step", [("", CONTACT_OBSERVER["T_o2"], "implicit"),
+                                                 ("_paper_observer", 1.0, "explicit")])
+def test_contact_tasks_are_judged(paper, claims, suffix, t_o2, step):
+    """press_slide_release on panda and ur5, with the designed observer and with the paper's
+    values: judged by the same claims as every run plus the force target and the torque
+    limits; penetration stays within a few millimetres.
     """
     out, metrics, _ = paper
     report = out.report.read_text()
     for robot in ("panda", "ur5"):
-        name = f"{robot}_press_slide_release"
-        assert f"`{name}`: at the touch" in report and "T_o2 is 1 s" in report
+        name = f"{robot}_press_slide_release{suffix}"
+        label = f"`{name}` (T_o1 = {t_o2:g} s, T_o2 = {t_o2:g} s, {step} step of Eq. (8)): at"
+        assert label in report and f"T_o2 is {t_o2:g} s" in report
         for what in ("e1", "force_error", "s_ec", "contact_force", "torque"):
             assert isinstance(claims[f"{name}.{what}"]["pass"], bool)
         row = next(r for r in metrics["contact"] if r["run"] == name)
         assert row["status"] == "completed"
         assert 0.0 < row["max_penetration_m"] < 5e-3
         assert len(row["switch_times_s"]) == 2  # touch and lift-off
-        assert row["force_error_bound_s"] == 1.0  # the paper's T_o2
+        assert row["force_error_bound_s"] == t_o2
         after = row["after_touch"]
-        assert after["s_ec_peak"] > 1e-3 and after["s_ec_bound_from_peak_s"] > 0.0
+        assert after["s_ec_peak"] > 0.0 and after["s_ec_bound_from_peak_s"] > 0.0
     assert "Restarted at s_ec's peak after the touch" in report
     assert "fig_contact" in metrics["figures"]
 

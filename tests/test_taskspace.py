@@ -259,6 +259,22 @@ def test_press_scenario_asks_for_a_few_millimetres(robot):
     assert press_depth() < 5e-3 and TARGET_FORCE / SURFACE_STIFFNESS == pytest.approx(1e-3)
 
 
+def test_press_scenario_observer_is_designed_for_its_windows_or_the_papers():
+    """The scenario's observer settles in a quarter of the force claims' switch window and
+    steps Eq. (8) implicitly; paper_observer=True leaves every observer value at the paper's.
+    """
+    from arbitrary_time.observers import OBSERVERS
+
+    designed = scenario_config("press_slide_release", "ur5")
+    paper = scenario_config("press_slide_release", "ur5", paper_observer=True)
+    assert dict(designed.observer_params) == {"T_o1": 0.005, "T_o2": 0.005,
+                                              "implicit_injection": True}
+    assert dict(paper.observer_params) == {}
+    defaults = OBSERVERS["arbitrary_time"].Params().to_dict()
+    assert defaults["T_o2"] == 1.0 and defaults["implicit_injection"] is False
+    assert designed.replace(observer_params={}) == paper
+
+
 def load_robot_named(name):
     from arbitrary_time import load_robot
 

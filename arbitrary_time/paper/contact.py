@@ -1,7 +1,10 @@
 """Contact tasks of the reproduction: press_slide_release on panda and ur5, in task space.
 
-The paper's observer and sliding-mode controller run unchanged; the reference is shaped by the
-task-space admittance on the in-loop wrench estimate (see :mod:`arbitrary_time.scenarios`).
+The paper's observer and sliding-mode controller run unchanged in their equations; the
+reference is shaped by the task-space admittance on the in-loop wrench estimate (see
+:mod:`arbitrary_time.scenarios`). Each arm runs the task twice: with the observer designed
+for the task's switch windows (the scenario's ``CONTACT_OBSERVER``) and with the paper's
+observer values (``paper_observer``).
 Each run is judged by the same settling claims as every other run (e1, force error outside
 the contact-switch windows, s_ec against its Lemma-1 bound from t = 0) and by two physical
 ones: the contact force held at its target within ``FORCE_TOLERANCE`` while pressing and
@@ -26,7 +29,9 @@ from ..scenarios import (
 from . import claims as C
 from .experiments import Job, Plan, RunOutput
 
-CONTACT_RUNS = (("panda", "press_slide_release"), ("ur5", "press_slide_release"))
+#: (robot, scenario, paper_observer): the designed observer's runs first
+CONTACT_RUNS = tuple((robot, "press_slide_release", paper) for paper in (False, True)
+                     for robot in ("panda", "ur5"))
 QUICK_PACE = 0.5  # the quick reproduction runs the same task twice as fast
 
 
@@ -35,15 +40,16 @@ def pace(plan: Plan) -> float:
     return QUICK_PACE if plan.quick else 1.0
 
 
-def contact_job_name(robot: str, scenario: str) -> str:
-    """Name of the run of ``scenario`` on ``robot``."""
-    return f"{robot}_{scenario}"
+def contact_job_name(robot: str, scenario: str, paper_observer: bool = False) -> str:
+    """Name of the run of ``scenario`` on ``robot`` (with the paper's observer values)."""
+    return f"{robot}_{scenario}" + ("_paper_observer" if paper_observer else "")
 
 
 def contact_jobs(plan: Plan) -> list[Job]:
-    """The contact tasks on panda and ur5."""
-    return [Job(contact_job_name(robot, name), scenario_config(name, robot, pace(plan)))
-            for robot, name in CONTACT_RUNS]
+    """The contact tasks on panda and ur5, with each observer."""
+    return [Job(contact_job_name(robot, name, paper),
+                scenario_config(name, robot, pace(plan), paper_observer=paper))
+            for robot, name, paper in CONTACT_RUNS]
 
 
 def _plane(result) -> tuple[np.ndarray, np.ndarray]:
@@ -154,10 +160,11 @@ def contact_metrics(outputs: Mapping[str, RunOutput], plan: Plan
                     ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Rows of physical diagnostics and the claims of every contact task."""
     rows, out = [], []
-    for robot, scenario in CONTACT_RUNS:
-        name = contact_job_name(robot, scenario)
+    for robot, scenario, paper in CONTACT_RUNS:
+        name = contact_job_name(robot, scenario, paper)
         result = outputs[name].result()
-        section = f"{robot} / {scenario} (task-space admittance)"
+        observer = "the paper's observer values" if paper else "observer designed for the task"
+        section = f"{robot} / {scenario} (task-space admittance, {observer})"
         for quantity, text in (("e1", "e1 within T_ec1 + T_ec2"),
                                ("force_error", "force estimate within T_o2"),
                                ("s_ec", "s_ec within its Lemma-1 bound")):
@@ -192,8 +199,10 @@ def contact_row(name: str, result, win: np.ndarray, f: np.ndarray,
     later = t >= metrics.bound_for(result, "force_error")[0]
     tool_err = np.linalg.norm(result["f_hat"][:, :3] - result["f_ext"], axis=1)
     point, n = _plane(result)
+    observer = result.metadata.get("observer", {}).get("params", {})
     return {
         "run": name, "status": result.status,
+        "observer": {k: observer.get(k) for k in ("T_o1", "T_o2", "implicit_injection")},
         "max_penetration_m": float(penetration(result).max()),
         "max_reference_depth_m": float(((point - result["x_d"]) @ n).max()),
         "force_in_window_N": ([float(f[win].mean()), float(f[win].min()), float(f[win].max())]

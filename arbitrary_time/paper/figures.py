@@ -373,19 +373,21 @@ def fig_robots(outputs: Mapping[str, RunOutput], path: Path) -> Path:
 
 
 def fig_contact(outputs: Mapping[str, RunOutput], path: Path) -> Path:
-    """press_slide_release on panda and ur5: contact force true vs estimated, penetration,
-    task-space errors.
+    """press_slide_release on panda and ur5 with the designed observer: contact force true vs
+    estimated, penetration, task-space errors; and the force-estimate error at the touch with
+    the designed observer and with the paper's values.
     """
     from ..scenarios import TARGET_FORCE
     from .contact import CONTACT_RUNS, contact_job_name, normal_forces, penetration
 
-    fig, axes = plt.subplots(len(CONTACT_RUNS), 3, figsize=(14, 3.6 * len(CONTACT_RUNS) + 0.6),
+    designed = [(robot, scenario) for robot, scenario, paper in CONTACT_RUNS if not paper]
+    fig, axes = plt.subplots(len(designed), 4, figsize=(18, 3.6 * len(designed) + 0.6),
                              constrained_layout=True, squeeze=False)
     _suptitle(fig, "Contact in task space: press 10 N on a 10 kN/m surface, slide 8 cm, lift",
-              "the paper's observer and controller; task-space admittance on "
-              r"$\hat F = (J^T)^+\hat\tau_{ext}$")
-    letters = iter("abcdefghijkl")
-    for row, (robot, scenario) in enumerate(CONTACT_RUNS):
+              "the paper's observer (designed for the task) and controller; task-space "
+              r"admittance on $\hat F = (J^T)^+\hat\tau_{ext}$")
+    letters = iter("abcdefghijklmnop")
+    for row, (robot, scenario) in enumerate(designed):
         run = outputs[contact_job_name(robot, scenario)].result()
         t = run["t"]
         f, f_hat = normal_forces(run)
@@ -414,7 +416,30 @@ def fig_contact(outputs: Mapping[str, RunOutput], path: Path) -> Path:
         ax.set(xlabel="time [s]", ylabel="task-space error [m]")
         ax.legend(loc="lower right")
         _panel(ax, next(letters), f"{robot}: task-space errors")
+        _touch_panel(axes[row, 3], run,
+                     outputs[contact_job_name(robot, scenario, True)].result())
+        _panel(axes[row, 3], next(letters), f"{robot}: force estimate at the touch")
     return _save(fig, path)
+
+
+def _touch_panel(ax, designed: SimulationResult, paper: SimulationResult,
+                 before: float = 0.02, after: float = 0.15) -> None:
+    """‖τ̂_ext − τ_ext‖ from ``before`` s ahead of the first touch to ``after`` s past it, for
+    the designed observer and the paper's values, with the band and the switch window.
+    """
+    band = metrics.BANDS["force_error"][0]
+    for run, color, label in ((designed, "tab:red", "designed observer"),
+                              (paper, "tab:gray", "paper's observer values")):
+        touch = float(metrics.switch_times(run)[0])
+        t = run["t"]
+        k = (t >= touch - before) & (t <= touch + after)
+        _log_norm(ax, 1e3 * (t[k] - touch), metrics.error_norm(run, "force_error")[k],
+                  band * 10.0 ** -FLOOR_DECADES, color=color, label=label)
+    ax.axhline(band, ls=":", color="0.35", lw=1.0, label="band")
+    ax.axvspan(0.0, 1e3 * metrics.SWITCH_WINDOW, color="0.85", zorder=0,
+               label="switch window")
+    ax.set(xlabel="time after the touch [ms]", ylabel="force error [N m]")
+    ax.legend(loc="upper right")
 
 
 def fig_sweep(outputs: Mapping[str, RunOutput], sweep: Mapping[str, Any], path: Path) -> Path:

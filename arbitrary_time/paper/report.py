@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from ..files import atomic_write
+from ..metrics import BANDS
 from ..provenance import describe_revision
 
 VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
@@ -332,6 +333,27 @@ def _restarted(a: Mapping[str, Any] | None) -> str:
             "disturb both again.)")
 
 
+def observer_label(observer: Mapping[str, Any]) -> str:
+    """The contact run's observer in a few words: its designed times and Eq. (8)'s step."""
+    step = "implicit" if observer.get("implicit_injection") else "explicit"
+    return f"T_o1 = {observer['T_o1']:g} s, T_o2 = {observer['T_o2']:g} s, {step} step of Eq. (8)"
+
+
+def _touch_note(r: Mapping[str, Any], window_s: float) -> str:
+    """What happens at the first touch of one contact run."""
+    late_start = "" if (r["s_ec_peak_after_touch"] or 0.0) <= BANDS["s_ec"][0] else \
+        (" The Lemma-1 bound, counted from t = 0 with s_ec(0) = 0, does not cover a "
+         "disturbance that starts later.")
+    return (f"- `{r['run']}` ({observer_label(r['observer'])}): at the touch "
+            f"({r['switch_times_s'][0]:.3f} s) the force estimate lags the stiff contact until "
+            f"the adaptive gain has grown (peak αo {_g(r['peak_alpha_o'])}); it is back in its "
+            f"band after {recovery_ms(r['force_error_recovery_s'][0])} against a "
+            f"{1e3 * window_s:g} ms switch window{_within_bound(r)}. Through M⁻¹ the lag moves "
+            f"s_ec by up to {_g(r['s_ec_peak_after_touch'], 'rad/s')} (∫M⁻¹(τ_ext − τ̂_ext)dt "
+            f"alone: {_g(r['integral_minv_force_error'], 'rad/s')}).{late_start}"
+            f"{_restarted(r.get('after_touch'))}")
+
+
 def _contact(m: Mapping[str, Any]) -> list[str]:
     rows = []
     for r in m.get("contact", []):
@@ -339,7 +361,8 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
         force = "—" if window is None else \
             f"{window[0]:.4f} ({window[1]:.4f} … {window[2]:.4f})"
         recovery = ", ".join(recovery_ms(x) for x in r["force_error_recovery_s"])
-        rows.append((f"`{r['run']}`", r["status"], f"{1e3 * r['max_penetration_m']:.2f} mm",
+        rows.append((f"`{r['run']}`", observer_label(r["observer"]), r["status"],
+                     f"{1e3 * r['max_penetration_m']:.2f} mm",
                      f"{1e3 * r['max_reference_depth_m']:.2f} mm", force,
                      _g(r["max_wrench_error_N"], "N"), _g(r["max_wrench_error_in_windows_N"], "N"),
                      ", ".join(f"{x:.3f}" for x in r["switch_times_s"]), recovery,
@@ -348,29 +371,24 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
                      _g(r["peak_torque"], "N m")))
     if not rows:
         return []
-    notes = [f"- `{r['run']}`: at the touch ({r['switch_times_s'][0]:.3f} s) the force estimate "
-             f"lags the stiff contact until the adaptive gain has grown (peak αo "
-             f"{_g(r['peak_alpha_o'])}); it is back in its band after "
-             f"{recovery_ms(r['force_error_recovery_s'][0])} against a "
-             f"{1e3 * m['conventions']['switch_window_s']:g} ms switch window"
-             f"{_within_bound(r)}. Through M⁻¹ the "
-             f"lag moves s_ec by up to {_g(r['s_ec_peak_after_touch'], 'rad/s')} "
-             f"(∫M⁻¹(τ_ext − τ̂_ext)dt alone: "
-             f"{_g(r['integral_minv_force_error'], 'rad/s')}); the Lemma-1 bound, counted from "
-             "t = 0 with s_ec(0) = 0, does not cover a disturbance that starts later."
-             f"{_restarted(r.get('after_touch'))}"
+    notes = [_touch_note(r, m["conventions"]["switch_window_s"])
              for r in m.get("contact", []) if r["switch_times_s"]]
     return ["## Contact tasks in task space: panda and ur5", "",
             "`press_slide_release` (see `arbitrary_time.scenarios`): start at rest 2 cm above a "
             "10 kN/m, 100 N s/m surface, approach at about 2 cm/s, press 10 N, slide 8 cm, "
-            "lift off. The paper's observer and controller are unchanged; the task-space "
-            "admittance shapes q_r from the in-loop wrench estimate F̂ = (Jᵀ)⁺ τ̂ext, and the "
-            "reference is placed F*(1/K_d + 1/k_e) below the surface so that the admittance "
-            "alone regulates the force. The claims are in the tables headed by robot and "
-            "scenario above; e1 leaves its band at the touch too, and its verdict only says "
-            "it was back before T_ec1 + T_ec2 counted from t = 0.", ""] + notes + [""] + \
-        _table(("run", "status", "max penetration", "deepest reference", "f_n while judged "
-                "[N] mean (min … max)", "max ‖F̂ − f‖ outside switch windows (after T_o2)",
+            "lift off. The observer's and the controller's equations are the paper's; the "
+            "task-space admittance shapes q_r from the in-loop wrench estimate "
+            "F̂ = (Jᵀ)⁺ τ̂ext, and the reference is placed F*(1/K_d + 1/k_e) below the surface "
+            "so that the admittance alone regulates the force. Each arm runs the task twice: "
+            "with the observer designed for the task's switch windows (the scenario's default: "
+            "settling times of a quarter of the window and the implicit step of Eq. (8), "
+            "docs/paper-notes.md §13) and, as `…_paper_observer`, with the paper's observer "
+            "values. The claims are in the tables headed by robot and scenario above; e1 "
+            "leaves its band at the touch too, and its verdict only says it was back before "
+            "T_ec1 + T_ec2 counted from t = 0.", ""] + notes + [""] + \
+        _table(("run", "observer", "status", "max penetration", "deepest reference",
+                "f_n while judged [N] mean (min … max)",
+                "max ‖F̂ − f‖ outside switch windows (after T_o2)",
                 "max ‖F̂ − f‖ inside windows", "contact switches [s]",
                 "force error back in band after", "max ‖x − x_r‖", "max ‖x_r − x_d‖",
                 "peak αo", "peak ‖τ‖∞"), rows) + [""]
