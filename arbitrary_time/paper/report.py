@@ -310,7 +310,7 @@ def _within_bound(r: Mapping[str, Any]) -> str:
         return ""
     return (f" (the observer's designed time T_o2 is {bound:g} s: the recovery is "
             f"{'inside' if first <= bound else 'outside'} it; README, *Interaction in task "
-            f"space*, measures it for shorter T_o)")
+            f"space*, measures it for other T_o)")
 
 
 def _restarted(a: Mapping[str, Any] | None) -> str:
