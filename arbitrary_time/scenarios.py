@@ -129,7 +129,9 @@ def push(robot: str, pace: float = 1.0) -> SimulationConfig:
 SCENARIOS: dict[str, Callable[..., SimulationConfig]] = {
     "press_slide_release": press_slide_release, "push": push}
 DESCRIPTIONS = {
-    "press_slide_release": "approach a 10 kN/m surface at ~2 cm/s, press 10 N, slide 8 cm, lift",
+    "press_slide_release": "approach a 10 kN/m surface at ~2 cm/s, press 10 N, slide 8 cm, lift "
+                           f"(observer: T_o1 = T_o2 = {1e3 * CONTACT_OBSERVER['T_o2']:g} ms, "
+                           "implicit step of Eq. 8)",
     "push": "hold a set-point; a 10 N push at the tool for 1.5 s; yield 2 cm and return",
 }
 
