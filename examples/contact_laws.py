@@ -20,12 +20,14 @@ first recovery is within it, so that the arbitrary-time promise is measured at a
 switch. ``--extensions NAME ...`` switches on observer extensions beyond the paper, e.g. the
 implicit-Euler steps ``implicit_injection`` (paper-notes §13) and ``implicit_gain_update``
 (§8). ``--noise-dq SIGMA`` adds seeded Gaussian noise of SIGMA rad/s to the measured joint
-velocities. Each run simulates 9 s (plus S) at h = 1e-4 s, 20-40 s each.
+velocities, ``--rate-source NAME`` picks the observer's ṗ source. Each run simulates 9 s
+(plus S) at h = 1e-4 s, 20-40 s each.
 
     python examples/contact_laws.py [--robots panda ur5] [--laws kelvin_voigt hunt_crossley]
                                     [--approach-extra 3] [--paper-observer]
                                     [--observer-times 1 0.1 0.01]
                                     [--extensions implicit_injection] [--noise-dq 1e-5]
+                                    [--rate-source levant]
 """
 
 
@@ -37,6 +39,7 @@ import dataclasses
 import numpy as np
 
 from arbitrary_time import metrics
+from arbitrary_time.observers import RATE_SOURCES
 from arbitrary_time.paper import claims
 from arbitrary_time.paper.contact import (
     force_error_through_inertia,
@@ -70,6 +73,7 @@ class Variant:
     extensions: tuple[str, ...] = ()  # boolean observer options switched on
     paper_observer: bool = False  # start from the paper's observer values
     noise_dq: float = 0.0  # [rad/s] velocity noise
+    rate_source: str | None = None  # the observer's p-dot source (None: the base observer's)
 
 
 def config(robot: str, v: Variant):
@@ -80,6 +84,8 @@ def config(robot: str, v: Variant):
     if v.observer_time is not None:
         observer.update(T_o1=v.observer_time, T_o2=v.observer_time)
     observer.update(dict.fromkeys(v.extensions, True))
+    if v.rate_source is not None:
+        observer["rate_source"] = v.rate_source
     return dataclasses.replace(
         base, duration=base.duration + v.extra, observer_params=observer,
         sensor={**base.sensor, "noise_dq": v.noise_dq} if v.noise_dq else base.sensor,
@@ -108,6 +114,7 @@ def measure(robot: str, v: Variant) -> dict:
     return {"robot": robot, "law": v.law, "T_o": f"{bound:g} s",
             "implicit step of Eq. (8)": observer["implicit_injection"],
             "extensions": ", ".join(v.extensions) or "none", "noise_dq": v.noise_dq,
+            "rate source": observer["rate_source"],
             "first recovery within T_o": first is not None and bound is not None
             and first <= bound,
             "touch speed": f"{1e3 * speed:.1f} mm/s",
@@ -135,13 +142,15 @@ def main() -> None:
                         help="start from the paper's observer values, not the scenario's")
     parser.add_argument("--noise-dq", type=float, default=0.0, metavar="SIGMA",
                         help="velocity noise [rad/s]")
+    parser.add_argument("--rate-source", choices=list(RATE_SOURCES), metavar="NAME",
+                        help="the observer's p-dot source (default: the scenario's)")
     args = parser.parse_args()
     for robot in args.robots:
         for law in args.laws:
             for observer_time in args.observer_times:
                 row = measure(robot, Variant(law, args.approach_extra, observer_time,
                                              tuple(args.extensions), args.paper_observer,
-                                             args.noise_dq))
+                                             args.noise_dq, args.rate_source))
                 print("; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
 
 
