@@ -238,3 +238,23 @@ def test_injection_explicit_chatters_implicit_lands_on_the_residual(twolink, imp
         assert late.max() < 1e-12
     else:
         assert late.max() > 0.3 * step.min() > 0
+
+
+def test_injection_implicit_step_is_the_explicit_one_while_reaching(twolink):
+    """While one step h αo cannot reach s_o = 0 (the reaching phase) the implicit step of
+    Eq. (8) is the explicit one, bit for bit (paper-notes §13).
+    """
+    h = 1e-4
+    obs = {implicit: make_observer("arbitrary_time", twolink, h, {"implicit_injection": implicit})
+           for implicit in (False, True)}
+    q, dq = np.array([0.3, -0.2]), np.zeros(2)
+    terms = twolink.terms(q, dq)
+    tau = terms.G - np.array([20.0, -8.0])  # a 20 N m push: far from sliding for many steps
+    for o in obs.values():
+        o.reset(q, dq, terms)
+    for _ in range(200):
+        for o in obs.values():
+            o.step(q, dq, tau, terms.M, terms.C, terms.G, None)
+        s_o, alpha = obs[True].signals["s_o"], obs[True].signals["alpha_o"][0]
+        assert np.all(np.abs(s_o) > 10 * h * alpha)  # still reaching
+        assert np.array_equal(obs[True].signals.data, obs[False].signals.data)
