@@ -8,9 +8,10 @@ Hunt–Crossley, k d (1 + α ḋ) with α = c / F* (the same damping at the pres
 starts from zero. For each law and robot this prints the force-estimate recovery after the
 touch and the lift-off (the report's ``force_error_recovery_s``), the force step over the two
 samples around the touch, the peak force error in the 0.5 s before lift-off, the s_ec
-excursion after the touch, the contact force's deviation from its target while judged, the
-peak αo and the verdicts of the force and s_ec claims. ``--approach-extra S`` lengthens the
-approach by S seconds (a slower touch; the later phases shift by S).
+excursion after the touch, the force error and αo 4 ms after the touch with the contact
+torque's rate over the ms before, the contact force's deviation from its target while
+judged, the peak αo and the verdicts of the force and s_ec claims. ``--approach-extra S``
+lengthens the approach by S seconds (a slower touch; the later phases shift by S).
 
 The observer is the scenario's (designed for its switch windows: T_o1 = T_o2 = 5 ms and the
 implicit step of Eq. (8)); ``--paper-observer`` starts from the paper's values instead
@@ -93,6 +94,20 @@ def config(robot: str, v: Variant):
         reference_params={**base.reference_params, "times": times})
 
 
+def after_touch(result, touch: float, at: float = 4e-3) -> dict:
+    """Force error and αo ``at`` s after the touch, and the mean ‖τ̇_ext‖ from 1 ms to then
+    (the rate the estimate has to follow while αo is still growing).
+    """
+    t = result["t"]
+    k = int(np.searchsorted(t, touch + at))
+    rate = np.linalg.norm(np.gradient(result["tau_ext"], t, axis=0), axis=1)
+    ramp = (t >= touch + 1e-3) & (t <= touch + at)
+    ms = f"{1e3 * at:g} ms after the touch"
+    return {f"force error {ms}": f"{metrics.error_norm(result, 'force_error')[k]:.2g} N m",
+            f"alpha_o {ms}": f"{result['alpha_o'][k].max():.3g}",
+            f"mean |d tau_ext/dt| 1-{1e3 * at:g} ms": f"{rate[ramp].mean():.3g} N m/s"}
+
+
 def measure(robot: str, v: Variant) -> dict:
     """The contact metrics of one run."""
     result = simulate(config(robot, v))
@@ -123,6 +138,7 @@ def measure(robot: str, v: Variant) -> dict:
                                   for x in recovery_times(result)),
             "pre-lift peak": f"{metrics.error_norm(result, 'force_error')[before].max():.3g} N m",
             "s_ec at touch": f"{force_error_through_inertia(result, robot)[0]:.3g} rad/s",
+            **after_touch(result, switches[0]),
             "|f - F*|": f"{np.abs(f[judged] - TARGET_FORCE).max():.2g} N",
             "median force error outside windows": f"{np.median(judged_error):.3g} N m",
             "peak alpha_o": f"{result['alpha_o'].max():.3g}",
