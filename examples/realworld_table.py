@@ -27,6 +27,9 @@ ROWS = {
     "control period 1 ms, implicit_injection": {
         "control_period": 1e-3, "plant_step": 1e-4,
         "observer_params": {"implicit_injection": True}},
+    "control period 1 ms, implicit_injection, oracle (ablation)": {
+        "control_period": 1e-3, "plant_step": 1e-4,
+        "observer_params": {"implicit_injection": True, "rate_source": "oracle"}},
     "control period 0.5 ms (plant 0.1 ms)": {"control_period": 5e-4, "plant_step": 1e-4},
     "torque limit 30 N m": {"torque_limit": [30.0]},
     "torque limit 30 N m, freeze_on_saturation": {
