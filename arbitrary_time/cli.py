@@ -230,8 +230,6 @@ def _config_from_args(args: argparse.Namespace):
     return config.replace(**changes) if changes else config
 
 
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import output_lock
     from .naming import default_output_dir

@@ -157,8 +157,6 @@ def _levant_residual(p, w, w_prev, tau_prev, state, sc, h, out) -> None:
         levant_update(x, f, kappa, expo, nf, h)
 
 
-
-
 @njit(cache=True)
 def source_residual(mode, p, w, w_prev, tau_prev, tau_ext, state, sc, h, L, out) -> None:
     """τ_raw of the selected source (see the classes below) into ``out``."""
