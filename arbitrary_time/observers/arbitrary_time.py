@@ -34,28 +34,31 @@ from .momentum_rate import RATE_SOURCES, momentum_terms, source_residual
 
 #: buffer layout of the compiled step (rows of ``bounds``)
 LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "alpha_o",
-          "r_o", "u_bar", "phi1_e_vir", "phi2_s_o")
+          "r_o", "u_bar", "phi1_e_vir", "phi2_s_o", "saturated")
 (P, W, W_PREV, TAU_RAW, XI, TAU_EXT_HAT, S_O, E_VIR, ALPHA_O, R_O, U_BAR, PHI1_E_VIR,
- PHI2_S_O) = range(13)
-#: constants of the compiled step: parameters by their field names, then derived values
+ PHI2_S_O, SATURATED) = range(14)
+#: constants of the compiled step: parameters by their field names, then derived values;
+#: the rate source's own constants follow them in the same vector
 CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
              "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain",
              "freeze_on_saturation", "implicit_gain_update", "implicit_injection")
 (T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
  SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION, IMPLICIT_GAIN_UPDATE,
  IMPLICIT_INJECTION) = range(16)
+N_CONSTANTS = len(CONSTANTS)
 
 
 @njit(cache=True)
-def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, sc, saturated, c):
+def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
     p, w, w_prev, tau_raw = view(data, b, P), view(data, b, W), view(data, b, W_PREV), \
         view(data, b, TAU_RAW)
     xi, v_f, s_o, e_vir = view(data, b, XI), view(data, b, TAU_EXT_HAT), view(data, b, S_O), \
         view(data, b, E_VIR)
     alpha, r_o, u_bar = view(data, b, ALPHA_O), view(data, b, R_O), view(data, b, U_BAR)
     phi1_e_vir, phi2_s_o = view(data, b, PHI1_E_VIR), view(data, b, PHI2_S_O)
+    sc = c[N_CONSTANTS:]  # the rate source's constants
     h = c[H]
-    frozen = c[FREEZE_ON_SATURATION] != 0.0 and saturated[0] != 0.0  # anti-windup extension
+    frozen = c[FREEZE_ON_SATURATION] != 0.0 and view(data, b, SATURATED)[0] != 0.0  # anti-windup
     n = p.shape[0]
     momentum_terms(M, C, G, dq, p, w)
     source_residual(int(c[SOURCE_MODE]), p, w, w_prev, tau_prev, tau_ext, src, sc, h,
@@ -156,8 +159,9 @@ class ArbitraryTimeObserver(Observer):
         self.source = RATE_SOURCES[prm.rate_source](self.nv, self.h, prm)
         self.reads_true_torque = self.source.is_oracle  # type: ignore[misc]
         self._bounds = self.signals.bounds(LAYOUT)
-        self._consts = pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
-                                      filter_gain=-math.expm1(-self.h / prm.iota_o))
+        self._consts = np.concatenate([
+            pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
+                           filter_gain=-math.expm1(-self.h / prm.iota_o)), self.source.consts])
 
     @classmethod
     def designed_bounds(cls, params, result):
@@ -186,8 +190,7 @@ class ArbitraryTimeObserver(Observer):
         if self.reads_true_torque and tau_ext is None:
             raise ValueError("the oracle momentum-rate source needs the true external torque")
         _observer_step(M, C, G, dq, tau_prev, tau_ext if tau_ext is not None else tau_prev,
-                       self.signals.data, self._bounds, self.source.state, self.source.consts,
-                       self.saturated, self._consts)
+                       self.signals.data, self._bounds, self.source.state, self._consts)
 
     def reference_step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
         """:meth:`step` in plain numpy, equation by equation (the compiled step's twin)."""

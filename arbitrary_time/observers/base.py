@@ -29,7 +29,8 @@ class Observer(PeriodicBlock, abc.ABC):
         signals: the block's whole state and diagnostics in one buffer (see Signals).
         tau_ext_hat: the current estimate, shape (nv,) [N m] (a view into ``signals``).
         saturated: ``saturated[0] = 1.0`` tells the observer that ``tau_prev`` of the next
-            update was clipped at the actuator limits (read by the anti-windup option).
+            update was clipped at the actuator limits (read by the anti-windup option; a view
+            into ``signals``, so a compiled step reads it from the block's own buffer).
     """
 
     reads_true_torque: ClassVar[bool] = False
@@ -40,18 +41,18 @@ class Observer(PeriodicBlock, abc.ABC):
     def __init__(self, model: RobotModel, control_period: float,
                  params: Params | Mapping[str, Any] | None = None) -> None:
         super().__init__(model, control_period, params)
-        self.signals = Signals([("tau_ext_hat", self.nv, True, "output"), *self.signal_spec()])
+        self.signals = Signals([("tau_ext_hat", self.nv, True, "output"), *self.signal_spec(),
+                                ("saturated", 1, False)])
         self.tau_ext_hat = self.signals["tau_ext_hat"]
-        self.saturated = np.zeros(1)
+        self.saturated = self.signals["saturated"]
 
     def signal_spec(self) -> list[SignalSpec]:
         """Extra (name, size, recorded, kind) signals of this observer."""
         return []
 
     def reset(self, q: np.ndarray, dq: np.ndarray, terms: DynamicsTerms | None = None) -> None:
-        """Start from the measured state (q, q̇) with a zero estimate."""
+        """Start from the measured state (q, q̇) with a zero estimate (and no saturation)."""
         self.signals.clear()
-        self.saturated[0] = 0.0
         self._reset(q, dq, terms if terms is not None else self.model.terms(q, dq))
 
     @abc.abstractmethod
