@@ -26,7 +26,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .config import SimulationConfig, load_config_file
+from typing import TYPE_CHECKING, Any
+
 from .exceptions import (
     ArbitraryTimeError,
     ConfigError,
@@ -39,10 +40,36 @@ from .exceptions import (
     SimulationInterrupted,
     URDFValidationError,
 )
-from .model import DynamicsTerms, RobotModel, load_robot
-from .results import SimulationResult
-from .simulation import simulate
-from .user_functions import reference_function, torque_function  # registers "function" blocks
+
+if TYPE_CHECKING:
+    from .config import SimulationConfig, load_config_file
+    from .model import DynamicsTerms, RobotModel, load_robot
+    from .results import SimulationResult, load_result
+    from .simulation import simulate
+    from .user_functions import reference_function, torque_function
+
+_LAZY = {"SimulationConfig": "config", "load_config_file": "config",
+         "DynamicsTerms": "model", "RobotModel": "model", "load_robot": "model",
+         "SimulationResult": "results", "load_result": "results", "simulate": "simulation",
+         "reference_function": "user_functions", "torque_function": "user_functions"}
+"""Public names imported on first use (``import arbitrary_time`` stays cheap, so does the CLI)."""
+
+
+def __getattr__(name: str) -> Any:
+    """PEP 562: import the module of a public name the first time it is read."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "__version__",
@@ -50,6 +77,6 @@ __all__ = [
     "ParameterError", "ResultIOError", "SimulationDiverged", "SimulationError",
     "SimulationInterrupted", "URDFValidationError",
     "DynamicsTerms", "RobotModel", "load_robot",
-    "SimulationConfig", "load_config_file", "SimulationResult", "simulate",
+    "SimulationConfig", "load_config_file", "SimulationResult", "load_result", "simulate",
     "reference_function", "torque_function",
 ]

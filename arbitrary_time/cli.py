@@ -1,8 +1,15 @@
-"""Command line: ``atc-sim [run|list|check|paper|replay] ...`` (``atc-sim`` alone = ``paper``)."""
+"""Command line: ``atc-sim COMMAND ...`` (``atc-sim`` alone = ``paper``).
+
+Every command is one entry of :data:`COMMANDS`: its line in ``atc-sim --help`` and where its
+parser and its body live. Only the command that runs is imported, so ``--version``,
+``--help`` and ``list`` answer without loading matplotlib, the paper or the study.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
 import json
 import os
 import signal
@@ -10,9 +17,8 @@ import sys
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any, Mapping, NoReturn, Sequence
+from typing import Any, Callable, Mapping, NoReturn, Sequence
 
-from . import export, plotting
 from .exceptions import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -25,13 +31,8 @@ from .exceptions import (
     URDFDefectWarning,
 )
 from .naming import printable
-from .progress import ProgressBar, compile_notice
-from .study import command as study_command
-from .sweep import command as sweep_command
 from .termination import signals_as_interrupts
 
-SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study",
-               "sweep", "certify")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -136,37 +137,29 @@ def _config_fields() -> list[str]:
             if f.metadata.get("cli") is not False]
 
 
-def get_argument_parser() -> argparse.ArgumentParser:
-    """The ``atc-sim`` parser with its subcommands."""
-    parser = _Parser(prog="atc-sim", formatter_class=_Formatter, description=(
-        "Sensorless interaction control with arbitrary convergence time "
-        "(Yang, Hua and Li, TCAS-II 2022) for any URDF arm.\n\n"
-        "  atc-sim                       reproduce the paper's experiment (= atc-sim paper)\n"
-        "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
-        "  atc-sim list | check | replay DIR"))
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    run = sub.add_parser("run", formatter_class=_Formatter, help="simulate one configuration",
+def _add_run_parser(sub: Any, formatter: type) -> None:
+    run = sub.add_parser("run", formatter_class=formatter, help=COMMANDS["run"].help,
                          description="Simulate one closed-loop run and save result.npz, "
                                      "metadata.json, config.toml and summary.json.")
     _add_run_args(run)
     run.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    listing = sub.add_parser("list", formatter_class=_Formatter,
-                             help="registered robots, observers, controllers, environments")
+
+def _add_list_parser(sub: Any, formatter: type) -> None:
+    listing = sub.add_parser("list", formatter_class=formatter, help=COMMANDS["list"].help)
     listing.add_argument("--params", action="store_true",
                          help="also list every parameter with its default and unit")
 
-    check = sub.add_parser("check", formatter_class=_Formatter,
-                           help="dynamics doctor: joints, mass, meshes, identity residuals")
+
+def _add_check_parser(sub: Any, formatter: type) -> None:
+    check = sub.add_parser("check", formatter_class=formatter, help=COMMANDS["check"].help)
     _add_robot_args(check, required=True)
     check.add_argument("--samples", type=int, default=5, help="random states to test")
     check.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    paper = sub.add_parser("paper", formatter_class=_Formatter,
-                           help="reproduce the paper's Section IV (Figs. 2-5) with a report")
+
+def _add_paper_parser(sub: Any, formatter: type) -> None:
+    paper = sub.add_parser("paper", formatter_class=formatter, help=COMMANDS["paper"].help)
     paper.add_argument("--out", default=DEFAULT_PAPER_DIR, metavar="DIR",
                        help="output folder for figures, report.md and metrics.json")
     paper.add_argument("--quick", action="store_true",
@@ -180,10 +173,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
                        help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    study_command.add_parser(sub, _Formatter, _add_robot_args)
 
-    replay = sub.add_parser("replay", formatter_class=_Formatter,
-                            help="meshcat replay of a saved run (live on 127.0.0.1, or --html)")
+def _add_study_parser(sub: Any, formatter: type) -> None:
+    from .study import command
+
+    command.add_parser(sub, formatter, _add_robot_args)
+
+
+def _add_replay_parser(sub: Any, formatter: type) -> None:
+    replay = sub.add_parser("replay", formatter_class=formatter, help=COMMANDS["replay"].help)
     replay.add_argument("directory", metavar="DIR", help="a run's output folder")
     replay.add_argument("--html", metavar="FILE",
                         help="write a self-contained HTML file instead of serving live")
@@ -194,10 +192,29 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=int, default=None,
                         help="port of the live viewer on 127.0.0.1 (default: a free one)")
     replay.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    export.add_parser(sub, _Formatter)
-    plotting.add_parser(sub, _Formatter)
-    sweep_command.add_sweep_parser(sub, _Formatter)
-    sweep_command.add_certify_parser(sub, _Formatter)
+
+
+def get_argument_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``atc-sim`` parser with its subcommands.
+
+    Args:
+        commands: the subcommands whose arguments are built (each imports its module);
+            the others are listed by name and help line only. None builds them all.
+    """
+    parser = _Parser(prog="atc-sim", formatter_class=_Formatter, description=(
+        "Sensorless interaction control with arbitrary convergence time "
+        "(Yang, Hua and Li, TCAS-II 2022) for any URDF arm.\n\n"
+        "  atc-sim                       reproduce the paper's experiment (= atc-sim paper)\n"
+        "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
+        "  atc-sim list | check | replay DIR"))
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, command in COMMANDS.items():
+        if commands is None or name in commands:
+            _resolve(command.add_parser)(sub, _Formatter)
+        else:
+            sub.add_parser(name, help=command.help, add_help=False)
     return parser
 
 
@@ -233,6 +250,7 @@ def _config_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import output_lock
     from .naming import default_output_dir
+    from .progress import ProgressBar, compile_notice
     from .simulation import build_simulator, robot_from_config
 
     config = _config_from_args(args)
@@ -338,6 +356,7 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
+    from . import user_functions  # noqa: F401 (registers the "function" blocks)
     from .controllers import ADMITTANCE_MODELS, CONTROLLERS
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS, RATE_SOURCES
@@ -399,6 +418,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
+    from .progress import ProgressBar, compile_notice
 
     compile_notice(enabled=not args.quiet)
     with ProgressBar("paper", 100, enabled=not args.quiet, unit="%") as bar:
@@ -486,10 +506,54 @@ def _folders(paths) -> list[str]:
     return [str(Path(p).expanduser().resolve()) for p in paths or ()]
 
 
-COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
-            "replay": _cmd_replay, "export": export.run, "plot": plotting.run,
-            "study": study_command.run, "sweep": sweep_command.cmd_sweep,
-            "certify": sweep_command.cmd_certify}
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """One ``atc-sim`` subcommand.
+
+    Attributes:
+        help: its line in ``atc-sim --help``.
+        add_parser: ``f(subparsers, formatter_class)`` that adds the subparser named like the
+            command, or ``"module:function"`` naming it (imported only when it is needed).
+        run: ``f(args) -> exit code``, or ``"module:function"``.
+    """
+
+    help: str
+    add_parser: Callable[[Any, type], None] | str
+    run: Callable[[argparse.Namespace], int] | str
+
+
+def _resolve(target: Callable[..., Any] | str) -> Callable[..., Any]:
+    """A callable, or the one a ``"module:function"`` string names (importing the module)."""
+    if callable(target):
+        return target
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+COMMANDS: dict[str, Command] = {
+    "run": Command("simulate one configuration", _add_run_parser, _cmd_run),
+    "list": Command("registered robots, observers, controllers, environments",
+                    _add_list_parser, _cmd_list),
+    "check": Command("dynamics doctor: joints, mass, meshes, identity residuals",
+                     _add_check_parser, _cmd_check),
+    "paper": Command("reproduce the paper's Section IV (Figs. 2-5) with a report",
+                     _add_paper_parser, _cmd_paper),
+    "study": Command("robustness study: model error, sensors, delay, control rate",
+                     _add_study_parser, "arbitrary_time.study.command:run"),
+    "replay": Command("meshcat replay of a saved run (live on 127.0.0.1, or --html)",
+                      _add_replay_parser, _cmd_replay),
+    "export": Command("a saved run as CSV",
+                      "arbitrary_time.export:add_parser", "arbitrary_time.export:run"),
+    "plot": Command("standard figures of a saved run (and their data as CSV)",
+                    "arbitrary_time.plotting:add_parser", "arbitrary_time.plotting:run"),
+    "sweep": Command("many runs over axes of the configuration, resumable",
+                     "arbitrary_time.sweep.command:add_sweep_parser",
+                     "arbitrary_time.sweep.command:cmd_sweep"),
+    "certify": Command("settling-time certificate over many random starts",
+                       "arbitrary_time.sweep.command:add_certify_parser",
+                       "arbitrary_time.sweep.command:cmd_certify"),
+}
+"""Every subcommand, in the order ``--help`` lists them; adding one is one entry here."""
 
 
 def _normalize(argv: list[str]) -> list[str]:
@@ -499,7 +563,7 @@ def _normalize(argv: list[str]) -> list[str]:
     first = next((a for a in argv if a != "--debug"), None)
     if first is None:
         return argv + ["paper"]
-    if first in SUBCOMMANDS or first in ("-h", "--help", "--version"):
+    if first in COMMANDS or first in ("-h", "--help", "--version"):
         return argv
     return ["run", *argv]
 
@@ -524,13 +588,15 @@ def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     try:
         with signals_as_interrupts():
-            args = get_argument_parser().parse_args(argv)
+            chosen = next((a for a in argv if a != "--debug"), None)
+            parser = get_argument_parser([chosen] if chosen in COMMANDS else [])
+            args = parser.parse_args(argv)
             if args.version:
                 from . import __version__
 
                 print(f"atc-sim (arbitrary-time) {__version__}")
                 return EXIT_OK
-            return COMMANDS[args.command](args)
+            return _resolve(COMMANDS[args.command].run)(args)
     except ArbitraryTimeError as exc:
         if debug:
             traceback.print_exc()

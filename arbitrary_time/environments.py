@@ -10,11 +10,11 @@ import abc
 from typing import Any, Mapping
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from .block import Block, lookup
 from .exceptions import ParameterError
+from .lazy_import import pin
 from .model import RobotModel
 from .parameters import Params, param, per_joint
 from .signals import Signals

@@ -13,11 +13,11 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from .environments import Environment, env_kernel_torque
 from .exceptions import ConfigError, ParameterError
+from .lazy_import import pin
 from .model import RobotModel
 from .plant_model import JointFriction, add_friction
 

@@ -10,13 +10,13 @@ from pathlib import Path
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
 from . import urdf_text
 from .exceptions import ModelLoadError, URDFDefectWarning, URDFValidationError
 from .files import path_problem
 from .inertia_repair import Repair, repair_defects
+from .lazy_import import pin
 from .robots import GRAVITY, ROBOTS, RobotEntry, resolve_robot
 from .stderr_capture import native_stderr
 from .urdf_validation import IN_MEMORY, Defect, Mimic, refuse_defects, validate_urdf

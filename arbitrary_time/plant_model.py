@@ -26,10 +26,10 @@ import math
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from .exceptions import ConfigError, ParameterError
+from .lazy_import import pin
 from .model import RobotModel, load_robot
 from .parameters import Params, param
 

@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import pinocchio as pin
 
 from .block import Block, lookup
 from .exceptions import ConfigError, ParameterError
 from .files import read_text_bounded
+from .lazy_import import pin
 from .model import RobotModel
 from .parameters import Params, param, per_joint
 

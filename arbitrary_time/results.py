@@ -503,3 +503,9 @@ def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, key: str,
                                  f"{math.prod(shape) * dtype.itemsize}", where)
     with archive.open(info) as member:
         return np.lib.format.read_array(member, allow_pickle=False)
+
+
+def load_result(directory: str | Path) -> SimulationResult:
+    """A run saved by ``atc-sim run`` or :meth:`SimulationResult.save`, verified
+    (:meth:`SimulationResult.load`; ``at.load_result("atc-out/panda")``)."""
+    return SimulationResult.load(directory)

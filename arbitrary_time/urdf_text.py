@@ -12,8 +12,8 @@ import xml.etree.ElementTree as ET
 from typing import Mapping, Sequence
 
 import numpy as np
-import pinocchio as pin
 
+from .lazy_import import pin
 from .urdf_validation import Mimic
 
 _INERTIA_KEYS = (("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2),

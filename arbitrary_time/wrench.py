@@ -20,9 +20,9 @@ moment about the frame origin [N, N m] (m = 6), world axes.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
+from .lazy_import import pin
 from .model import RobotModel
 from .signals import Signals
 

@@ -9,11 +9,11 @@ integrated in :math:`z = q_r \ominus q_d` by explicit Euler at the control perio
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from ..block import ParamsInput, PeriodicBlock
 from ..layout import view
+from ..lazy_import import pin
 from ..model import RobotModel
 from ..parameters import Params, param, per_joint
 from ..signals import Signals

@@ -6,11 +6,11 @@ import abc
 from typing import Any, ClassVar
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from ..block import ParamsInput, PeriodicBlock
 from ..layout import pack_constants
+from ..lazy_import import pin
 from ..model import DynamicsTerms, RobotModel
 from ..signals import Signals, SignalSpec
 

@@ -32,11 +32,11 @@ consistent by construction, and the task error obeys
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from ..block import ParamsInput, PeriodicBlock
 from ..exceptions import ParameterError
+from ..lazy_import import pin
 from ..model import RobotModel
 from ..parameters import Params, param
 from ..signals import Signals
