@@ -278,7 +278,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
         summary = _save_run(result, config, model, out, args.html, html_inside)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)
+    _warn_joint_ranges(summary["joint_limits"], result)
     return EXIT_OK
+
+
+def _warn_joint_ranges(found: Mapping[str, Any], result) -> None:
+    """One ``warning:`` line on stderr per joint that the run took beyond its URDF range."""
+    from .joint_ranges import format_excursions
+
+    for line in format_excursions(dict(found), result["t"] if result.n_samples else None):
+        sys.stderr.write(f"warning: {printable(line)}: the model's limits are not enforced, "
+                         "the run is outside what the URDF describes\n")
 
 
 def _html_in_output(html: str | None, out: Path) -> str | None:
@@ -305,6 +315,7 @@ def _save_run(result, config, model, out: Path, html: str | None,
               html_inside: str | None) -> dict[str, Any]:
     """Save the run's files as one unit (result, metadata, config, summary, inner HTML)."""
     from .config import to_toml
+    from .joint_ranges import excursions
     from .metrics import summarize
 
     summary = summarize(result)
@@ -314,6 +325,7 @@ def _save_run(result, config, model, out: Path, html: str | None,
     robot = result.metadata.get("robot", {})
     summary["urdf_defects"] = [d["text"] for d in robot.get("defects", [])]
     summary["inertia_repairs"] = [r["link"] for r in robot.get("repairs", [])]
+    summary["joint_limits"] = excursions(model, result["q"]) if "q" in result else {}
     extra = {"config.toml": to_toml(config).encode(),
              "summary.json": (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
     page = _html_page(result, model) if html and result.n_samples else None  # 0: nothing to show
@@ -476,6 +488,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         _html_in_output(args.html, Path(args.directory))  # never over the run's own files
     result, model = load_for_replay(args.directory)
     report_robot(model)
+    from .joint_ranges import excursions
+
+    _warn_joint_ranges(excursions(model, result["q"]), result)
     extras = _replay_extras(result, model)
     if not args.ghost:
         extras.pop("q_ghost", None)

@@ -53,7 +53,9 @@ class SimulationConfig(Params):
     q0: tuple[float, ...] = param((), "any", "rad", "initial configuration",
                                   default_text="q_d(0) + initial offset")
     dq0: tuple[float, ...] = param((), "any", "rad/s", "initial velocity", default_text="0")
-    initial_offset: float = param(0.2, "any", "rad", "offset of q(0) from q_d(0) per joint")
+    initial_offset: float = param(0.2, "any", "rad", "offset of q(0) from q_d(0) per joint "
+                                  "(prismatic: the same fraction of its range as of a turn; "
+                                  "kept 1 % inside the limits)")
     observer: str = param("arbitrary_time", doc="force observer", registry="observer")
     observer_params: Mapping[str, Any] = param(
         {}, doc="observer parameter, e.g. T_o1=0.5", kind="table")

@@ -18,6 +18,7 @@ import numpy as np
 from .block import Block, lookup
 from .exceptions import ConfigError, ParameterError
 from .files import read_text_bounded
+from .joint_ranges import rad_scale
 from .lazy_import import pin
 from .model import RobotModel
 from .parameters import Params, param, per_joint
@@ -53,7 +54,9 @@ class SinusoidParams(Params):
     """θ_d,i = c_i + a_i sin(2π f_i t + φ_i); center () = the robot's home posture."""
 
     owner = "reference.sinusoid"
-    amplitude: tuple = param((0.2,), "nonneg", "rad", "amplitude per joint (1 or nv values)")
+    amplitude: tuple = param((0.2,), "nonneg", "rad", "amplitude per joint (1 value [rad], "
+                             "on prismatic joints scaled to their range; or nv values, each in "
+                             "its joint's unit)")
     frequency: tuple = param((0.2,), "nonneg", "Hz", "frequency per joint (1 or nv values)")
     phase: tuple = param((0.0,), "any", "rad", "phase per joint (1 or nv values)")
     center: tuple = param((), "any", "rad", "center posture in joint coordinates; () = home")
@@ -70,6 +73,8 @@ class JointSinusoid(Reference):
         super().__init__(model, params)
         p = self.params
         self.amplitude = self._per_joint(p.amplitude, "amplitude")
+        if len(p.amplitude) == 1:  # one value in rad: its share of a prismatic joint's range
+            self.amplitude = self.amplitude * rad_scale(model)
         self.omega = 2 * np.pi * self._per_joint(p.frequency, "frequency")
         self.phase = self._per_joint(p.phase, "phase")
         if p.center:

@@ -46,6 +46,7 @@ from .exceptions import (
     SimulationInterrupted,
 )
 from .integrators import Plant, substeps
+from .joint_ranges import default_start
 from .model import PINOCCHIO_SOURCE, URDF_TEXT_SOURCE, RobotModel, load_robot
 from .observers import Observer, make_observer
 from .plant_model import JointFriction, build_plant, plant_metadata
@@ -401,7 +402,7 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     q0 = np.array(config.q0) if config.q0 else None
     if q0 is None:
         q_start = ref_block.sample(np.zeros(1))[0][0]
-        q0 = model.integrate(q_start, np.full(model.nv, config.initial_offset))
+        q0 = default_start(model, q_start, config.initial_offset)
     dq0 = np.array(config.dq0) if config.dq0 else None
     limit = _torque_limit(config, model)
     origin = provenance()
