@@ -147,6 +147,7 @@ class CheckReport:
         defects: the URDF's defects (one line each).
         repairs: the inertias repaired at load time.
         mimic_joints: the joints that follow another.
+        actuation: how the actuated joints are known (``RobotModel.actuation``).
     """
 
     name: str
@@ -164,6 +165,7 @@ class CheckReport:
     defects: tuple[Defect, ...] = ()
     repairs: tuple[Repair, ...] = ()
     mimic_joints: tuple[Mimic, ...] = ()
+    actuation: str = "assumed"
 
     @property
     def passed(self) -> bool:
@@ -217,7 +219,7 @@ def check_robot(model: RobotModel, *, samples: int = 5, seed: int = 0) -> CheckR
         meshes=visual_meshes(model),
         identities=measure_identities(model, np.random.default_rng(seed), samples),
         samples=samples, seed=seed, defects=model.defects, repairs=model.repairs,
-        mimic_joints=model.mimic_joints,
+        mimic_joints=model.mimic_joints, actuation=model.actuation,
     )
 
 
@@ -232,6 +234,16 @@ def require_pass(report: CheckReport) -> None:
                           str(report.urdf_path or report.source))
 
 
+ACTUATION_TEXT = {
+    "transmission": "every joint (each has a <transmission>)",
+    "partial": "some joints have a <transmission>; the others are simulated as driven "
+               "(see the warning)",
+    "assumed": "every joint, assumed (the URDF has no <transmission>; the method needs all "
+               "joints driven)",
+    "model": "every joint, assumed (a Pinocchio model carries no actuation)",
+}
+
+
 def format_report(report: CheckReport) -> str:
     """The report as text: robot, joints, mass, meshes, one line per identity, verdict."""
     lines = [
@@ -242,6 +254,7 @@ def format_report(report: CheckReport) -> str:
         *(f"mimic    {printable(m.joint)} = {m.multiplier:g} * {printable(m.leader)} + "
           f"{m.offset:g}" for m in report.mimic_joints),
         f"locked   {printable(', '.join(report.locked_joints)) or 'none'}",
+        f"actuated {ACTUATION_TEXT.get(report.actuation, report.actuation)}",
         f"mass     {report.total_mass:.6g} kg",
         *_defect_lines(report),
         *_mesh_lines(report),
@@ -267,6 +280,9 @@ def _defect_lines(report: CheckReport) -> list[str]:
                                                   if repaired else "")]
     lines += [f"         {'[repaired] ' if d.link in repaired else ''}{printable(d)}"
               for d in report.defects]
+    if any(d.link not in repaired for d in report.defects):
+        lines.append("         fix: --repair-inertia makes them consistent (smallest change), "
+                     "--strict refuses them")
     if report.repairs:
         lines += ["repairs", format_repairs(report.repairs)]
     return lines

@@ -504,14 +504,24 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+REPAIR_HINT = "--repair-inertia makes them consistent (smallest change), --strict refuses them"
+
+
 def report_robot(model) -> None:
     """Print the robot's URDF defects (one line each) and its inertia repairs on stderr."""
     from .inertia_repair import format_repairs
 
     repaired = {r.link for r in model.repairs}
-    for defect in model.defects:
-        if defect.link not in repaired:
-            sys.stderr.write(f"warning: URDF defect: {printable(defect)}\n")
+    left = [d for d in model.defects if d.link not in repaired]
+    for defect in left:
+        sys.stderr.write(f"warning: URDF defect: {printable(defect)}\n")
+    if left:
+        sys.stderr.write(f"warning: {len(left)} URDF defect(s) simulated as written: "
+                         f"{REPAIR_HINT}\n")
+    if model.undriven_joints:
+        from .model import undriven_message
+
+        sys.stderr.write(f"warning: {printable(undriven_message(model.undriven_joints))}\n")
     if model.repairs:
         sys.stderr.write(f"repaired the inertia of {len(model.repairs)} link(s) "
                          f"(--repair-inertia):\n{format_repairs(model.repairs)}\n")

@@ -137,12 +137,18 @@ class SimulationConfig(Params):
                 raise ConfigError(f"unknown {what} {key!r}; choose from "
                                   f"{', '.join(registry)}", name)
             registry[key].Params.from_mapping(getattr(self, f"{name}_params"))
-        task_ref = block_registries()["reference"][self.reference].task_space
+        references = block_registries()["reference"]
+        task_ref = references[self.reference].task_space
         if task_ref != block_registries()["admittance"][self.admittance_model].task_space:
-            raise ConfigError(f"reference {self.reference!r} is "
-                              f"{'a task-space' if task_ref else 'a joint-space'} trajectory; "
-                              f"it needs admittance_model = "
-                              f"{'task' if task_ref else 'joint'}", "admittance_model")
+            if task_ref:
+                raise ConfigError(f"reference {self.reference!r} is a task-space trajectory; "
+                                  "it needs the task-space admittance: add --admittance-model "
+                                  "task (TOML: admittance_model = \"task\")", "admittance_model")
+            task_names = ", ".join(n for n, r in references.items() if r.task_space)
+            raise ConfigError(f"reference {self.reference!r} is a joint-space trajectory; "
+                              f"admittance_model {self.admittance_model!r} needs a task-space "
+                              f"one: add --reference NAME with NAME one of {task_names}, or "
+                              "--admittance-model joint", "admittance_model")
 
     @classmethod
     def field_names(cls) -> list[str]:

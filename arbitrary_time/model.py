@@ -19,7 +19,14 @@ from .inertia_repair import Repair, repair_defects
 from .lazy_import import pin
 from .robots import GRAVITY, ROBOTS, RobotEntry, resolve_robot
 from .stderr_capture import native_stderr
-from .urdf_validation import IN_MEMORY, Defect, Mimic, refuse_defects, validate_urdf
+from .urdf_validation import (
+    IN_MEMORY,
+    Defect,
+    Mimic,
+    ValidationReport,
+    refuse_defects,
+    validate_urdf,
+)
 
 Array = NDArray[np.float64]
 
@@ -80,7 +87,15 @@ class RobotModel:
             with mimic joints (which Pinocchio's ABA does not support), CRBA and a solve.
         coriolis: ``coriolis(model, data, q, v)``, the Coriolis matrix: Pinocchio's, or for
             mimic joints :class:`MimicCoriolis` (Pinocchio 4.1's is wrong for them).
+        actuation: how the joints are known to be driven: ``"transmission"`` (the URDF's
+            ``<transmission>`` elements name every moving joint), ``"partial"`` (they leave
+            out ``undriven_joints``, simulated as driven with a warning; ``strict`` refuses
+            them), ``"assumed"`` (the URDF has none), ``"model"`` (a Pinocchio model).
+        undriven_joints: the moving joints without a ``<transmission>`` (``"partial"``).
     """
+
+    actuation = "assumed"
+    undriven_joints: tuple[str, ...] = ()
 
     def __init__(self, model: pin.Model, *, source: str, urdf_path: Path | None,
                  urdf_text: str | None, package_dirs: Sequence[Path], locked: Sequence[str],
@@ -456,6 +471,7 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
                                 geometry={k: g for k, g in (("visual", visual_model),
                                                             ("collision", collision_model))
                                           if g is not None}, options=options)
+        robot.actuation = "model"
         _check_home_mass_matrix(robot)
         return robot
     entry, path, data, dirs = _locate(source)
@@ -477,6 +493,9 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
         if mimic.leader in names and mimic.joint not in names:
             names.append(mimic.joint)
     mimics = tuple(m for m in report.mimics if m.joint not in names)
+    undriven = undriven_joints(report, names)
+    if undriven and strict:
+        raise ModelLoadError(undriven_message(undriven), where)
     root = urdf_text.parse(data)
     urdf_text.set_inertias(root, {r.link: (r.mass_after, np.array(r.inertia_after))
                                   for r in repairs})
@@ -506,10 +525,35 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
         reference_q=q_ref, checksum=hashlib.sha256(data).hexdigest(), defects=report.defects,
         repairs=repairs, mimics=mimics, load_options=options, chains=report.mimics,
         expanded=_build(text, False, where) if mimics else None)
+    if report.transmitted is not None:
+        robot.actuation = "partial" if undriven else "transmission"
+    robot.undriven_joints = undriven
     _check_home_mass_matrix(robot)
     for defect in remaining:
         warnings.warn(str(defect), URDFDefectWarning, stacklevel=2)
+    if undriven:
+        warnings.warn(undriven_message(undriven), URDFDefectWarning, stacklevel=2)
     return robot
+
+
+def undriven_joints(report: ValidationReport, locked: Sequence[str]) -> tuple[str, ...]:
+    """The moving joints that the URDF's ``<transmission>`` elements leave out (none when the
+    URDF has no ``<transmission>``; locked joints and mimic followers are not counted).
+    """
+    if report.transmitted is None:
+        return ()
+    followers = {m.joint for m in report.mimics}
+    return tuple(n for n, kind in report.joint_types.items() if kind != "fixed"
+                 and n not in locked and n not in followers and n not in report.transmitted)
+
+
+def undriven_message(joints: Sequence[str]) -> str:
+    """What a joint without ``<transmission>`` means for the method, and the fixes."""
+    names = ", ".join(repr(n) for n in joints)
+    return (f"joint(s) {names} have no <transmission> while other joints do: they are "
+            "simulated as driven; if they are passive the method does not apply (the "
+            "observer and Eq. (15) put a torque on every joint, so it needs full actuation): "
+            f"--lock {' '.join(joints)} holds them at 0, --strict refuses the URDF")
 
 
 def _locate(source: str | Path) -> tuple[RobotEntry | None, Path | None, bytes, list[Path]]:

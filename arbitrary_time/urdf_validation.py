@@ -206,6 +206,9 @@ class ValidationReport:
         links: every link's inertial values, by name.
         joint_types: every joint's type, by name.
         data: the bytes that were checked.
+        transmitted: the joints that a ``<transmission>`` drives (``<transmission><joint
+            name="..."/>``, ROS's format and the older pr2 one), by name; None when the URDF
+            has no ``<transmission>`` at all (then every joint is taken as actuated).
     """
 
     path: str
@@ -214,6 +217,7 @@ class ValidationReport:
     links: dict[str, LinkInertia]
     joint_types: dict[str, str]
     data: bytes = b""
+    transmitted: frozenset[str] | None = None
 
 
 class _Checker:
@@ -286,7 +290,7 @@ def validate_urdf(source: Path | str | bytes, *, strict: bool = False,
         checker.path, tuple(checker.defects), mimics,
         {n: LinkInertia(n, k.mass, k.inertia, k.inertial_line or k.line, movers[n])
          for n, k in links.items()},
-        {j.name: j.type for j in joints}, checker.data)
+        {j.name: j.type for j in joints}, checker.data, _transmitted(root))
     if strict:
         refuse_defects(report.defects)
     return report
@@ -303,7 +307,9 @@ def refuse_defects(defects: tuple[Defect, ...] | list[Defect]) -> None:
     first = defects[0]
     more = f" (and {len(defects) - 1} more defect(s))" if len(defects) > 1 else ""
     raise URDFValidationError(f"link {first.link!r}: {first.what}; strict mode refuses "
-                              f"defects{more}", first.path, first.link, first.line)
+                              f"defects{more}; --repair-inertia (repair_inertia=True) makes "
+                              "such inertias consistent with the smallest change",
+                              first.path, first.link, first.line)
 
 
 IN_MEMORY = "<urdf string>"
@@ -589,7 +595,9 @@ def _link_reference(element: _Element, tag: str, links: dict[str, _Link],
     if not name:
         owner.fail(f"<{tag}> has no link attribute", reference.line)
     if name not in links:
-        owner.fail(f"{tag} link {name!r} is not defined", reference.line)
+        hint = "; add <link name=\"world\"/> to the URDF (the fixed frame the arm is " \
+            "mounted on)" if name == "world" and tag == "parent" else ""
+        owner.fail(f"{tag} link {name!r} is not defined{hint}", reference.line)
     return name
 
 
@@ -642,6 +650,14 @@ def _check_safety_controller(element: _Element, owner: _Owner) -> None:
 
 
 # --- kinematic tree ---------------------------------------------------------------------
+def _transmitted(root: _Element) -> frozenset[str] | None:
+    """The joints named inside the URDF's ``<transmission>`` elements (None: there are none)."""
+    transmissions = root.all("transmission")
+    if not transmissions:
+        return None
+    return frozenset(j.attrib.get("name", "") for t in transmissions for j in t.all("joint"))
+
+
 def _check_tree(links: dict[str, _Link], joints: list[_Joint],
                 checker: _Checker) -> dict[str, list[_Joint]]:
     """One root link, one parent joint per link, no cycle; returns the joints by parent."""
