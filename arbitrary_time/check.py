@@ -67,8 +67,8 @@ import yourdfpy
 
 from .exceptions import CheckFailed, ParameterError
 from .inertia_repair import Repair, format_repairs
-from .meshes import MeshFile, resolve_mesh
-from .model import Array, RobotModel
+from .meshes import MeshFile, package_dir_hint, resolve_mesh
+from .model import Array, RobotModel, undriven_message
 from .naming import printable
 from .urdf_validation import Defect, Mimic
 
@@ -148,6 +148,7 @@ class CheckReport:
         repairs: the inertias repaired at load time.
         mimic_joints: the joints that follow another.
         actuation: how the actuated joints are known (``RobotModel.actuation``).
+        undriven_joints: the moving joints without a ``<transmission>`` (when others have one).
     """
 
     name: str
@@ -166,6 +167,7 @@ class CheckReport:
     repairs: tuple[Repair, ...] = ()
     mimic_joints: tuple[Mimic, ...] = ()
     actuation: str = "assumed"
+    undriven_joints: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -220,6 +222,7 @@ def check_robot(model: RobotModel, *, samples: int = 5, seed: int = 0) -> CheckR
         identities=measure_identities(model, np.random.default_rng(seed), samples),
         samples=samples, seed=seed, defects=model.defects, repairs=model.repairs,
         mimic_joints=model.mimic_joints, actuation=model.actuation,
+        undriven_joints=model.undriven_joints,
     )
 
 
@@ -236,8 +239,6 @@ def require_pass(report: CheckReport) -> None:
 
 ACTUATION_TEXT = {
     "transmission": "every joint (each has a <transmission>)",
-    "partial": "some joints have a <transmission>; the others are simulated as driven "
-               "(see the warning)",
     "assumed": "every joint, assumed (the URDF has no <transmission>; the method needs all "
                "joints driven)",
     "model": "every joint, assumed (a Pinocchio model carries no actuation)",
@@ -254,7 +255,9 @@ def format_report(report: CheckReport) -> str:
         *(f"mimic    {printable(m.joint)} = {m.multiplier:g} * {printable(m.leader)} + "
           f"{m.offset:g}" for m in report.mimic_joints),
         f"locked   {printable(', '.join(report.locked_joints)) or 'none'}",
-        f"actuated {ACTUATION_TEXT.get(report.actuation, report.actuation)}",
+        f"actuated {ACTUATION_TEXT.get(report.actuation, report.actuation)}"
+        if not report.undriven_joints else
+        f"actuated warning: {printable(undriven_message(report.undriven_joints))}",
         f"mass     {report.total_mass:.6g} kg",
         *_defect_lines(report),
         *_mesh_lines(report),
@@ -292,12 +295,13 @@ def _mesh_lines(report: CheckReport) -> list[str]:
     missing = report.missing_meshes
     lines = [f"meshes   {len(report.meshes)} visual mesh files: "
              f"{len(report.meshes) - len(missing)} resolved, {len(missing)} missing"]
+    folder = report.urdf_path.parent if report.urdf_path is not None else None
+    hints: dict[str, list[str]] = {}
     for mesh in missing:
-        where = ", ".join(str(p) for p in mesh.candidates) or (
-            "nowhere: no package directory" if mesh.filename.startswith("package://")
-            or "://" not in mesh.filename else "nowhere: unsupported URI scheme")
-        lines.append(f"         missing {printable(mesh.filename)} (looked for: "
-                     f"{printable(where)})")
+        hints.setdefault(package_dir_hint(mesh.filename, folder), []).append(mesh.filename)
+    for hint, names in hints.items():
+        more = f" and {len(names) - 1} more" if len(names) > 1 else ""
+        lines.append(f"         missing {printable(names[0])}{more}: {printable(hint)}")
     return lines
 
 

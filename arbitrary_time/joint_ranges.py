@@ -131,7 +131,8 @@ def format_excursions(found: dict[str, dict[str, Any]], t: np.ndarray | None = N
     """
     lines = []
     for name, e in found.items():
-        when = "" if t is None or not len(t) else f" (from t = {float(t[e['first_t_index']]):.3g} s)"
+        when = "" if t is None or not len(t) else \
+            f" (from t = {float(t[e['first_t_index']]):.3g} s)"
         lines.append(f"joint {name} left its URDF range [{e['lower']:.4g}, {e['upper']:.4g}] "
                      f"{e['unit']} by {e['beyond']:.3g} {e['unit']}{when}")
     return lines

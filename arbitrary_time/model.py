@@ -7,7 +7,7 @@ import functools
 import hashlib
 import warnings
 from pathlib import Path
-from typing import Any, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +16,6 @@ from . import urdf_text
 from .exceptions import ModelLoadError, URDFDefectWarning, URDFValidationError
 from .files import path_problem
 from .inertia_repair import Repair, repair_defects
-from .lazy_import import pin
 from .robots import GRAVITY, ROBOTS, RobotEntry, resolve_robot
 from .stderr_capture import native_stderr
 from .urdf_validation import (
@@ -27,6 +26,11 @@ from .urdf_validation import (
     refuse_defects,
     validate_urdf,
 )
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:
+    from .lazy_import import pin
 
 Array = NDArray[np.float64]
 
@@ -571,7 +575,7 @@ def _locate(source: str | Path) -> tuple[RobotEntry | None, Path | None, bytes, 
             resolve_robot(text)  # raises with the registered names
         raise ModelLoadError(problem, str(path))
     path = path.resolve()
-    return None, path, b"", [path.parent, *path.parents[:3]]
+    return None, path, b"", list(path.parents[:4])  # its folder and three parents
 
 
 def _build(text: str, mimic: bool, where: str) -> pin.Model:

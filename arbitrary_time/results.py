@@ -507,5 +507,6 @@ def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, key: str,
 
 def load_result(directory: str | Path) -> SimulationResult:
     """A run saved by ``atc-sim run`` or :meth:`SimulationResult.save`, verified
-    (:meth:`SimulationResult.load`; ``at.load_result("atc-out/panda")``)."""
+    (:meth:`SimulationResult.load`; ``at.load_result("atc-out/panda")``).
+    """
     return SimulationResult.load(directory)

@@ -19,12 +19,18 @@ moment about the frame origin [N, N m] (m = 6), world axes.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
 
-from .lazy_import import pin
 from .model import RobotModel
 from .signals import Signals
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:
+    from .lazy_import import pin
 
 DLS_EPSILON = 0.05  # [m/rad] smallest singular value of J below which damping starts
 DLS_LAMBDA_MAX = 0.05  # [m/rad] damping at a singularity

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..exceptions import InputFileError, MeshFallbackWarning
 from ..files import read_bytes_bounded
-from ..meshes import resolve_mesh
+from ..meshes import package_dir_hint, resolve_mesh
 from ..model import RobotModel
 
 Array = NDArray[np.float64]
@@ -113,8 +113,10 @@ def load_visual_geometry(model: RobotModel, notes: list[str] | None = None) -> p
             if filename in warned:
                 continue
             warned.add(filename)
-            note = f"mesh {filename!r} of link {link.get('name')!r} is missing or " \
-                f"unreadable; drawing {what} instead"
+            found = resolve_mesh(filename, folder, model.package_dirs)
+            why = f"is missing ({package_dir_hint(filename, folder)})" if found.missing \
+                else "is unreadable"
+            note = f"mesh {filename!r} of link {link.get('name')!r} {why}; drawing {what} instead"
             if notes is not None:
                 notes.append(note)
             warnings.warn(note, MeshFallbackWarning, stacklevel=2)
