@@ -498,9 +498,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         path = write_html(args.html, model, result["t"], result["q"], **extras)
         print(f"wrote {printable(path)}")
         return EXIT_OK
-    replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
-                port=args.port, on_ready=lambda url: print(f"viewer at {url}", flush=True),
-                **extras)
+    try:
+        replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
+                    port=args.port, on_ready=lambda url: print(
+                        f"viewer at {url} (Ctrl-C stops it)", flush=True), **extras)
+    except KeyboardInterrupt:  # the way to quit the viewer, not an error
+        print("viewer stopped", flush=True)
     return EXIT_OK
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 from typing import Any, Callable
 
@@ -34,9 +35,13 @@ MAX_COLUMNS = 4  # joints per row of a per-joint figure
 
 
 def _pyplot() -> Any:
+    """pyplot; on the Agg backend when nothing has chosen one (files, no display needed)."""
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules and not os.environ.get("MPLBACKEND"):
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
@@ -160,6 +165,31 @@ FIGURES: dict[str, tuple[Callable[[SimulationResult], Any], tuple[str, ...]]] = 
     "convergence": (convergence, ("q", "tau_ext", "tau_ext_hat")),
     "gain": (gain, ("alpha_o",)),
 }
+
+
+def figure(result: SimulationResult, name: str = "convergence") -> Any:
+    """One standard figure of a run as a ``matplotlib.figure.Figure`` (``result.plot()``).
+
+    Args:
+        result: the run.
+        name: one of :data:`FIGURES` (``tracking``, ``force``, ``torque``, ``convergence``,
+            ``gain``).
+
+    Raises:
+        ConfigError: an unknown figure, a run without the signals it needs, or fewer than
+            two samples.
+    """
+    if name not in FIGURES:
+        raise ConfigError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}", "plot")
+    draw, needs = FIGURES[name]
+    missing = [key for key in needs if key not in result]
+    if missing:
+        raise ConfigError(f"figure {name!r} needs the recorded {', '.join(missing)}", "plot")
+    if result.n_samples < 2:
+        raise ConfigError("the run has fewer than two samples; nothing to plot", "plot")
+    plt = _pyplot()
+    with np.errstate(divide="ignore"), plt.rc_context({"font.size": 9}):
+        return draw(result)
 
 
 def plot_run(result: SimulationResult, out_dir: Path, fmt: str = "png") -> dict[str, Path]:

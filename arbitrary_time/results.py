@@ -131,6 +131,17 @@ class SimulationResult:
         """Number of recorded samples, ``len(t)``."""
         return int(self.t.shape[0])
 
+    @property
+    def t_end(self) -> float:
+        """The simulated time the run reached [s]: control steps completed × control period
+        (1.0 for a completed 1 s run). Samples are taken at the start of their step, so the
+        last one, ``t[-1]``, lies one recording interval before it.
+        """
+        steps, h = self.metadata.get("steps_completed"), self.metadata.get("control_period")
+        if isinstance(steps, int) and isinstance(h, (int, float)):
+            return float(steps * h)
+        return float(self.t[-1]) if self.n_samples else 0.0  # a recording without them
+
     def __getitem__(self, key: str) -> np.ndarray:
         """Return the array named ``key``.
 
@@ -218,6 +229,20 @@ class SimulationResult:
         frame.attrs["units"] = {c: units[c][1] for c in names}
         frame.attrs["metadata"] = self.metadata
         return frame
+
+    def plot(self, name: str = "convergence") -> Any:
+        """One standard figure of ``atc-sim plot`` as a ``matplotlib.figure.Figure``.
+
+        Args:
+            name: ``"convergence"`` (‖e1‖, ‖s_ec‖ and the force error on log axes with their
+                bands and bounds), ``"tracking"``, ``"force"``, ``"torque"`` or ``"gain"``.
+
+        Raises:
+            ConfigError: an unknown name or a run without the signals the figure needs.
+        """
+        from .plotting import figure
+
+        return figure(self, name)
 
     def __contains__(self, key: object) -> bool:
         """Return whether an array named ``key`` is recorded."""

@@ -3,7 +3,8 @@
 Each recorded signal gets one label and one unit per column. Joint-space signals are labelled
 by joint name (``q.panda_joint1``) and take the joint's units: rad for revolute and continuous
 joints (a continuous joint's q has two columns, cos and sin, without unit), m for prismatic
-ones. Cartesian signals (``f_ext``, ``contact_point``) are labelled x, y, z. A signal this
+ones. Cartesian signals (``f_ext``, ``f_hat``, ``contact_point``, ``x_tool`` and the task
+references) are labelled x, y, z (a 6-row ``f_hat`` adds mx, my, mz in N m). A signal this
 table does not know (a block's own diagnostic) keeps numbered columns and an empty unit.
 """
 
@@ -32,7 +33,11 @@ JOINT_SIGNALS: dict[str, str] = {
     "alpha_o": "torque_rate", "u_bar": "torque_rate", "r_o": "torque_rate2",
     "e_vir": "momentum",
 }
-CARTESIAN_SIGNALS: dict[str, str] = {"f_ext": "N", "contact_point": "m"}
+CARTESIAN_SIGNALS: dict[str, str] = {
+    "f_ext": "N", "contact_point": "m", "f_hat": "N", "x_tool": "m", "x_r": "m",
+    "dx_r": "m/s", "x_d": "m", "e_task": "m"}
+WRENCH_COLUMNS = (["x", "y", "z", "mx", "my", "mz"], ["N", "N", "N", "N m", "N m", "N m"])
+"""Columns of a 6-row ``f_hat`` (``orientation = true``): force, then moment about the frame."""
 DESCRIPTIONS: dict[str, str] = {
     "t": "time", "q": "joint configuration", "dq": "joint velocity",
     "q_d": "desired trajectory", "dq_d": "desired velocity",
@@ -44,6 +49,9 @@ DESCRIPTIONS: dict[str, str] = {
     "alpha_o": "observer's adaptive gain", "r_o": "gain adaptation term",
     "u_bar": "observer's filtered switching term",
     "f_ext": "contact force (world frame)", "contact_point": "contact frame position",
+    "f_hat": "estimated wrench at the tool (world axes)", "x_tool": "tool position",
+    "x_r": "task-space reference position", "dx_r": "its velocity",
+    "x_d": "desired tool position", "e_task": "task-space tracking error x_r - x(q_r)",
 }
 
 
@@ -78,6 +86,8 @@ def describe_signals(model: Any, arrays: Mapping[str, np.ndarray]) -> dict[str, 
             columns, units = [""], [_JOINT_UNITS[JOINT_SIGNALS[name]][0]]
         elif name in CARTESIAN_SIGNALS and width == 3:
             columns, units = ["x", "y", "z"], [CARTESIAN_SIGNALS[name]] * 3
+        elif name == "f_hat" and width == 6:
+            columns, units = list(WRENCH_COLUMNS[0]), list(WRENCH_COLUMNS[1])
         else:
             columns = [""] if width == 1 else [str(i) for i in range(width)]
             units = [""] * width

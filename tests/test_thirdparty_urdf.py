@@ -123,10 +123,12 @@ def test_cli_run_prints_each_defect_once_and_records_it(tmp_path: Path) -> None:
                           "--duration", "0.05", "--out", str(out), "--quiet"],
                          capture_output=True, text=True, timeout=300, check=False)
     assert run.returncode == 0, run.stderr
-    lines = [line for line in run.stderr.splitlines() if "defect" in line]
+    lines = [line for line in run.stderr.splitlines() if "URDF defect:" in line]
     assert lines == [f"warning: URDF defect: {urdf.resolve()}, link 'lbr_iiwa_link_0', line 63: "
                      "mass is 0 but the inertia tensor is not zero; no effect: the link is "
                      "welded to the root and never moves"]
+    assert "warning: 1 URDF defect(s) simulated as written: --repair-inertia makes them " \
+        "consistent (smallest change), --strict refuses them" in run.stderr.splitlines()
     assert "Warning" not in run.stderr and "warnings.warn" not in run.stderr
     meta = json.loads((out / "metadata.json").read_text())
     assert [d["link"] for d in meta["robot"]["defects"]] == ["lbr_iiwa_link_0"]

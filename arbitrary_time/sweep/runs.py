@@ -180,7 +180,7 @@ def run_metrics(result: SimulationResult) -> dict[str, Any]:
     if "s_ec" in result:
         out["s_ec0_norm"] = float(np.linalg.norm(result["s_ec"][0]))
     out["saturated_steps"] = int(result.metadata.get("saturated_steps", 0))
-    out["t_end"] = float(t[-1])
+    out["t_end"] = result.t_end  # the time reached (1.0 for a 1 s run), not the last sample
     out["samples"] = int(len(t))
     return out
 

@@ -4,7 +4,8 @@ Columns: ``index``, ``run_id``, the axis values (a vector key gets one column pe
 ``q0[0]``, ``q0[1]``, ...), ``status`` and ``error``, then per measured error
 ``<e>_settling_s`` / ``<e>_bound_s`` / ``<e>_pass`` for e1, s_ec, the true force error and
 e_vir (see :func:`arbitrary_time.sweep.runs.run_metrics`), ``peak_torque`` [N m],
-``s_ec0_norm``, ``saturated_steps``, ``t_end`` [s] and ``wall_time_s``. Empty cells: not
+``s_ec0_norm``, ``saturated_steps``, ``t_end`` [s] (the simulated time reached) and
+``wall_time_s``. Empty cells: not
 measured (a failed run, or an error that never settled).
 
 Figures: ``settling.png``, the distribution of the settling times of e1 and s_ec against
