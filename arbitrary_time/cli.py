@@ -250,7 +250,7 @@ def _config_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import output_lock
     from .naming import default_output_dir
-    from .progress import ProgressBar, compile_notice
+    from .progress import ProgressBar, compile_notice, record_compile_seconds
     from .simulation import build_simulator, robot_from_config
 
     config = _config_from_args(args)
@@ -260,7 +260,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         default_output_dir(model.name, model.urdf_path if model.entry is None else None)
     html_inside = _html_in_output(args.html, out)
     simulator = build_simulator(config, model)  # refuses oversized or meaningless runs
-    compile_notice(enabled=not args.quiet)
+    compiling = compile_notice(enabled=not args.quiet)
     bar = ProgressBar(f"simulating {printable(model.name)}", simulator.n_steps,
                       enabled=not args.quiet, unit="step")
     with output_lock(out):
@@ -275,6 +275,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise
         finally:
             bar.close()
+        if compiling:
+            record_compile_seconds(bar.warmup_seconds)
         summary = _save_run(result, config, model, out, args.html, html_inside)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)

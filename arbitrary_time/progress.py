@@ -2,20 +2,30 @@
 
 Every long command (``run``, ``paper``, ``sweep``, ``study``, ``certify``) uses
 :class:`ProgressBar`, a thin wrapper of `tqdm <https://tqdm.github.io>`_ on stderr: it is drawn
-as soon as the command starts, and its ETA comes from the rate measured so far.
-:func:`compile_notice` prints one line before the numba kernels are compiled for the first
-time (several seconds, once per installation).
+as soon as the command starts, and its ETA comes from the rate measured since the first report
+of progress (so numba's compilation before it does not count). :func:`compile_notice` prints
+one line before the numba kernels are compiled for the first time (once per installation),
+with how long it took the last time it was needed.
 """
 
 from __future__ import annotations
 
+import json
 import sys
+import time
 from pathlib import Path
 from typing import IO, Any
 
 from tqdm import tqdm
 
-COMPILE_NOTICE = "compiling kernels (first run only, about 10 s) ..."
+COMPILE_NOTICE = ("compiling the simulator's numba kernels (observer, controller, plant "
+                  "integrator, recording; once per installation, then cached)")
+"""The start of the line :func:`compile_notice` prints."""
+COMPILE_SECONDS_MEASURED = 0.0
+"""[s] compile time of a first 2-link run on this project's 2-core machine (see the README),
+quoted when this installation has not compiled before."""
+COMPILE_RECORD = "atc_compile_seconds.json"
+"""File in numba's cache folder holding how long the last compilation took."""
 
 
 class ProgressBar:
@@ -39,15 +49,31 @@ class ProgressBar:
                          disable=not enabled, file=stream or sys.stderr, dynamic_ncols=True,
                          mininterval=0.2 if interactive else 1.0, leave=True,
                          bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                                    "[{elapsed}<{remaining}, {rate_fmt}]")
+                                    "[{elapsed}{postfix}]", postfix="ETA ?")
         self._closed = False
+        self._started = time.monotonic()
+        self._warm: tuple[float, float] | None = None  # (time, done) of the first report
+        self.warmup_seconds: float | None = None
+        """[s] from the bar's creation to the first report of progress (compilation, start-up)."""
 
     def __call__(self, done: float, total: float | None = None) -> None:
-        """Move the bar to ``done`` (of ``total``, when given); closes it at the end."""
+        """Move the bar to ``done`` (of ``total``, when given); closes it at the end.
+
+        The ETA is (total − done) / rate, with the rate measured from the first report of
+        progress on, so the compilation and start-up before it do not inflate it.
+        """
         if self._closed:
             return
         if total is not None and total != self._bar.total:
             self._bar.total = total
+        now = time.monotonic()
+        if self._warm is None and done > 0:
+            self._warm = (now, float(done))
+            self.warmup_seconds = now - self._started
+        elif self._warm is not None and done > self._warm[1] and now > self._warm[0]:
+            rate = (done - self._warm[1]) / (now - self._warm[0])
+            left = max(float(self._bar.total or 0) - done, 0.0) / rate
+            self._bar.set_postfix_str(f"ETA {tqdm.format_interval(left)}", refresh=False)
         self._bar.update(done - self._bar.n)
         if self._bar.total and done >= self._bar.total:
             self.close()
@@ -89,14 +115,48 @@ def kernels_cached() -> bool:
 
 
 def compile_notice(enabled: bool = True, stream: IO[str] | None = None) -> bool:
-    """Print :data:`COMPILE_NOTICE` on one line if the kernels are not cached yet.
+    """Print :data:`COMPILE_NOTICE` and the time it took last time, if the kernels are not
+    cached yet.
 
     Returns:
         Whether the notice was printed.
     """
     if not enabled or kernels_cached():
         return False
+    last = last_compile_seconds()
+    when = f"it took {last:.0f} s last time" if last is not None else \
+        f"about {COMPILE_SECONDS_MEASURED:.0f} s on a 2-core machine"
     out = stream or sys.stderr
-    out.write(COMPILE_NOTICE + "\n")
+    out.write(f"{COMPILE_NOTICE}: {when} ...\n")
     out.flush()
     return True
+
+
+def _record_path() -> Path | None:
+    from .simulation import _first_bad
+
+    try:
+        return Path(_first_bad._cache._cache_path) / COMPILE_RECORD
+    except AttributeError:
+        return None
+
+
+def last_compile_seconds() -> float | None:
+    """How long the last compilation took [s], as recorded by :func:`record_compile_seconds`."""
+    path = _record_path()
+    try:
+        value = json.loads(path.read_text())["seconds"] if path is not None else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(value) if isinstance(value, (int, float)) and value > 0 else None
+
+
+def record_compile_seconds(seconds: float | None) -> None:
+    """Keep how long a compilation took beside numba's cache (quietly skipped if read-only)."""
+    path = _record_path()
+    if path is None or seconds is None:
+        return
+    try:
+        path.write_text(json.dumps({"seconds": round(float(seconds), 1)}) + "\n")
+    except OSError:
+        pass

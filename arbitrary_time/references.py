@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from .block import Block, lookup
 from .exceptions import ConfigError, ParameterError
@@ -140,11 +141,7 @@ class _CSVSpline:
         if not np.all(np.isfinite(data)) or np.any(np.diff(data[:, 0]) <= 0):
             raise ConfigError("times must be finite and strictly increasing", str(path))
         self.t, self.y = data[:, 0], data[:, 1:]
-        # natural cubic spline (zero second derivative at both ends): a tridiagonal system,
-        # solved by scipy in O(n) time and memory
-        from scipy.interpolate import CubicSpline  # imported here: ~30 MB only CSV runs need
-
-        self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
+        self.m = natural_curvatures(self.t, np.ascontiguousarray(self.y))
         self.path = path
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -152,7 +149,49 @@ class _CSVSpline:
             raise ConfigError(f"the run spans [{t[0]:g}, {t[-1]:g}] s but the CSV covers "
                               f"[{self.t[0]:g}, {self.t[-1]:g}] s", str(self.path))
         t = np.clip(t, self.t[0], self.t[-1])  # the 1e-12 tolerance above: no extrapolation
-        return self.spline(t), self.spline(t, 1), self.spline(t, 2)
+        return natural_spline(self.t, self.y, self.m, t)
+
+
+@njit(cache=True)
+def natural_curvatures(knots: np.ndarray, y: np.ndarray) -> np.ndarray:
+    r"""Knot curvatures M (n, w) of the natural cubic spline through (knots (n,), y (n, w)).
+
+    .. math:: h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1}
+              = 6 (s_i - s_{i-1}), \quad M_0 = M_{n-1} = 0
+
+    (h_i the knot spacings, s_i the chord slopes): a strictly diagonally dominant tridiagonal
+    system, solved by the Thomas algorithm in O(n) time and memory.
+    """
+    n, w = y.shape
+    m = np.zeros((n, w))
+    c = np.zeros(n)  # the eliminated super-diagonal
+    d = np.zeros((n, w))
+    for i in range(1, n - 1):
+        h0, h1 = knots[i] - knots[i - 1], knots[i + 1] - knots[i]
+        pivot = 2.0 * (h0 + h1) - h0 * c[i - 1]
+        c[i] = h1 / pivot
+        for j in range(w):
+            rhs = 6.0 * ((y[i + 1, j] - y[i, j]) / h1 - (y[i, j] - y[i - 1, j]) / h0)
+            d[i, j] = (rhs - h0 * d[i - 1, j]) / pivot
+    for i in range(n - 2, 0, -1):
+        for j in range(w):
+            m[i, j] = d[i, j] - c[i] * m[i + 1, j]
+    return m
+
+
+def natural_spline(knots: np.ndarray, y: np.ndarray, m: np.ndarray,
+                   t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Value, first and second derivative of the cubic spline with knot curvatures ``m`` at
+    ``t`` (inside the knots), each (len(t), w): on [t_i, t_{i+1}], with a = (t_{i+1} − t)/h_i,
+    b = 1 − a, q = a y_i + b y_{i+1} + ((a³ − a) M_i + (b³ − b) M_{i+1}) h_i² / 6.
+    """
+    i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+    h = (knots[i + 1] - knots[i])[:, None]
+    a = (knots[i + 1][:, None] - t[:, None]) / h
+    b = 1.0 - a
+    q = a * y[i] + b * y[i + 1] + ((a ** 3 - a) * m[i] + (b ** 3 - b) * m[i + 1]) * h ** 2 / 6
+    dq = (y[i + 1] - y[i]) / h + ((1 - 3 * a ** 2) * m[i] + (3 * b ** 2 - 1) * m[i + 1]) * h / 6
+    return q, dq, a * m[i] + b * m[i + 1]
 
 
 class CSVTrajectory(Reference):

@@ -132,7 +132,8 @@ def dense_natural_curvatures(knots: np.ndarray, y: np.ndarray) -> np.ndarray:
               = 6 (s_i - s_{i-1}), \quad M_0 = M_{n-1} = 0
 
     with :math:`h_i` the knot spacings and :math:`s_i` the chord slopes: the textbook form,
-    independent of scipy (the CSV reference's implementation before it), O(n²) memory.
+    independent of the CSV reference's O(n) solve (and its implementation before it), O(n²)
+    memory.
     """
     n, h = len(knots), np.diff(knots)
     A, rhs = np.zeros((n, n)), np.zeros_like(y)

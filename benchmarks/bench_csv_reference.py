@@ -2,7 +2,7 @@
 in under 1 s and 100 MB).
 
 For N rows (t, theta_1, theta_2 at 1 kHz) written to a temp file, one measurement builds the
-``csv`` reference (parse + scipy's natural ``CubicSpline``, an O(N) tridiagonal solve) and
+``csv`` reference (parse + the natural cubic spline's O(N) tridiagonal Thomas solve) and
 samples q_d, q̇_d, q̈_d at every control step of the file's span (h = 1e-4 s, in the
 simulator's chunks of 4096). Reported: the minimum wall time of ``--repeats`` runs and the
 peak of Python/numpy allocations (``tracemalloc``, which numpy reports its buffers to). The
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from arbitrary_time.model import load_robot
-from arbitrary_time.references import make_reference
+from arbitrary_time.references import make_reference, natural_curvatures
 from arbitrary_time.simulation import REFERENCE_CHUNK
 from arbitrary_time.testing import dense_natural_curvatures
 
@@ -80,14 +80,12 @@ def main() -> None:
             print(f"| {rows:,} | {seconds:.3f} s | {peak:.1f} MB |{target} |")
         n = args.dense_rows
         data = np.loadtxt(write_csv(Path(tmp) / "dense.csv", n), delimiter=",", skiprows=1)
-        from scipy.interpolate import CubicSpline
-
-        dense_s, dense_mb = measure(lambda: dense_natural_curvatures(data[:, 0], data[:, 1:]), 1)
-        ours_s, ours_mb = measure(
-            lambda: CubicSpline(data[:, 0], data[:, 1:], axis=0, bc_type="natural"),
-            args.repeats)
+        knots, values = data[:, 0], np.ascontiguousarray(data[:, 1:])
+        natural_curvatures(knots[:3], values[:3])  # compiled (or loaded) outside the timing
+        dense_s, dense_mb = measure(lambda: dense_natural_curvatures(knots, values), 1)
+        ours_s, ours_mb = measure(lambda: natural_curvatures(knots, values), args.repeats)
         print(f"\nspline solve alone at {n:,} rows: dense {dense_s:.3f} s / {dense_mb:.1f} MB, "
-              f"CubicSpline {ours_s:.4f} s / {ours_mb:.2f} MB: "
+              f"Thomas {ours_s:.4f} s / {ours_mb:.2f} MB: "
               f"{dense_s / ours_s:.0f}x faster, {dense_mb / ours_mb:.0f}x less memory")
     print(f"load average after: {os.getloadavg()}")
 

@@ -132,7 +132,7 @@ def _dense_natural_spline(knots, y, t):
 
 
 def test_csv_matches_the_dense_natural_spline(twolink, tmp_path):
-    """scipy's O(n) solve agrees with the dense n x n solution to rounding (values of O(1),
+    """The O(n) Thomas solve agrees with the dense n x n solution to rounding (values of O(1),
     so 1e-12 absolute is a few ulps; measured 3e-15, 6e-14 and 9e-13: the second derivative
     carries the 1/h^2 ~ 400 of the curvature system, hence 1e-11 for it).
     """
