@@ -21,9 +21,10 @@ from tqdm import tqdm
 COMPILE_NOTICE = ("compiling the simulator's numba kernels (observer, controller, plant "
                   "integrator, recording; once per installation, then cached)")
 """The start of the line :func:`compile_notice` prints."""
-COMPILE_SECONDS_MEASURED = 0.0
-"""[s] compile time of a first 2-link run on this project's 2-core machine (see the README),
-quoted when this installation has not compiled before."""
+COMPILE_SECONDS_MEASURED = 26.0
+"""[s] quoted when this installation has not compiled before: a first ``atc-sim run --robot
+twolink`` on this project's 2-core machine (shared, load average 7) waited 25.8 s for its
+first step report."""
 COMPILE_RECORD = "atc_compile_seconds.json"
 """File in numba's cache folder holding how long the last compilation took."""
 

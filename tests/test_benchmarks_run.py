@@ -21,6 +21,7 @@ TINY = {
     "bench_step.py": ["--repeats", "1", "--duration", "0.02", "--no-paper"],
     "bench_check.py": ["--sizes", "8"],
     "bench_cli_start.py": ["--repeats", "1"],
+    "bench_footprint.py": [],
     "bench_csv_reference.py": ["--rows", "200", "--dense-rows", "200", "--repeats", "1"],
     "bench_memory.py": ["--robot", "twolink", "--duration", "0.05"],
     "bench_scaling.py": ["--repeats", "1", "--duration", "0.01", "--sizes", "2", "7"],
