@@ -136,8 +136,9 @@ def compile_notice(enabled: bool = True, stream: IO[str] | None = None) -> bool:
 def _record_path() -> Path | None:
     from .simulation import _first_bad
 
+    kernel: Any = _first_bad
     try:
-        return Path(_first_bad._cache._cache_path) / COMPILE_RECORD
+        return Path(kernel._cache._cache_path) / COMPILE_RECORD
     except AttributeError:
         return None
 
