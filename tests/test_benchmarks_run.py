@@ -22,6 +22,7 @@ TINY = {
     "bench_check.py": ["--sizes", "8"],
     "bench_cli_start.py": ["--repeats", "1"],
     "bench_footprint.py": [],
+    "bench_first_run.py": ["--warm", "--duration", "0.05"],
     "bench_csv_reference.py": ["--rows", "200", "--dense-rows", "200", "--repeats", "1"],
     "bench_memory.py": ["--robot", "twolink", "--duration", "0.05"],
     "bench_scaling.py": ["--repeats", "1", "--duration", "0.01", "--sizes", "2", "7"],
