@@ -74,7 +74,7 @@ class ProgressBar:
         elif self._warm is not None and done > self._warm[1] and now > self._warm[0]:
             rate = (done - self._warm[1]) / (now - self._warm[0])
             left = max(float(self._bar.total or 0) - done, 0.0) / rate
-            self._bar.set_postfix_str(f"ETA {tqdm.format_interval(left)}", refresh=False)
+            self._bar.set_postfix_str(f"ETA {tqdm.format_interval(round(left))}", refresh=False)
         self._bar.update(done - self._bar.n)
         if self._bar.total and done >= self._bar.total:
             self.close()

@@ -119,3 +119,20 @@ def test_start_up_commands_import_only_what_they_need():
         done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                               env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
         assert done.stdout.strip() == "0 []", (argv, done.stdout, done.stderr[-2000:])
+
+
+def test_every_command_is_one_registry_entry():
+    """Each ``COMMANDS`` entry builds the subparser named like it (the full parser, as the
+    docs see it, and the one-command parser that main builds), listed in the same order.
+    """
+    import argparse
+
+    from arbitrary_time.cli import COMMANDS, get_argument_parser
+
+    def names(parser: argparse.ArgumentParser) -> list[str]:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        return list(sub.choices)
+
+    assert names(get_argument_parser()) == list(COMMANDS)
+    for name in COMMANDS:
+        assert names(get_argument_parser([name])) == list(COMMANDS)
