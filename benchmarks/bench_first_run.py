@@ -26,7 +26,7 @@ BAR = re.compile(r"(\d+)%.*ETA (?:(\d+):)?(\d+):(\d+)")
 
 
 def read_lines(process: subprocess.Popen, start: float) -> list[tuple[float, str]]:
-    """(time the line began [s], text) of every line or bar redraw (split at \\r and \\n)."""
+    """(time the line began [s], text) of every line or bar redraw (split at CR and LF)."""
     assert process.stderr is not None
     lines: list[tuple[float, str]] = []
     text, began = "", None
