@@ -344,7 +344,15 @@ def _save_run(result, config, model, out: Path, html: str | None,
 def _html_page(result, model) -> str:
     from .visualization import replay_html
 
-    return replay_html(model, result["t"], result["q"], **_replay_extras(result, model))
+    return replay_html(model, result["t"], result["q"], notes=_range_notes(result, model),
+                       **_replay_extras(result, model))
+
+
+def _range_notes(result, model) -> list[str]:
+    """One line per joint that the run took beyond its URDF range."""
+    from .joint_ranges import excursions, format_excursions
+
+    return format_excursions(excursions(model, result["q"]), result["t"])
 
 
 def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None) -> None:
@@ -490,14 +498,14 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         _html_in_output(args.html, Path(args.directory))  # never over the run's own files
     result, model = load_for_replay(args.directory)
     report_robot(model)
-    from .joint_ranges import excursions
-
-    _warn_joint_ranges(excursions(model, result["q"]), result)
+    notes = _range_notes(result, model)
+    for line in notes:
+        sys.stderr.write(f"warning: {printable(line)}\n")
     extras = _replay_extras(result, model)
     if not args.ghost:
         extras.pop("q_ghost", None)
     if args.html:
-        path = write_html(args.html, model, result["t"], result["q"], **extras)
+        path = write_html(args.html, model, result["t"], result["q"], notes=notes, **extras)
         print(f"wrote {printable(path)}")
         return EXIT_OK
     try:

@@ -13,6 +13,7 @@ import base64
 import html
 import json
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import umsgpack
@@ -118,7 +119,7 @@ def render_html(commands: list[Command], title: str,
 def replay_html(model: RobotModel, t: np.ndarray, q: np.ndarray, *,
                 q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
                 plane: tuple[np.ndarray, np.ndarray] | None = None,
-                max_frames: int = 600) -> str:
+                max_frames: int = 600, notes: Sequence[str] = ()) -> str:
     """The text of one self-contained HTML file that plays the trajectory offline, looping.
 
     The trajectory is downsampled to at most ``FPS`` keys per second of recorded time and
@@ -132,6 +133,8 @@ def replay_html(model: RobotModel, t: np.ndarray, q: np.ndarray, *,
         forces: name -> (points (N, 3) [m], vectors (N, 3) [N]) drawn as arrows.
         plane: (point [m], normal) of a contact plane drawn as a translucent slab.
         max_frames: most animation keys, >= 2.
+        notes: lines shown under the scene (e.g. joints that left their URDF range), after
+            the meshes drawn as substitutes.
 
     Raises:
         ParameterError: bad shapes or max_frames.
@@ -145,13 +148,13 @@ def replay_html(model: RobotModel, t: np.ndarray, q: np.ndarray, *,
     if indices.size > 1:
         commands.append(playback.animation_command(indices))
     return render_html(commands, f"{model.name}: arbitrary-time replay",
-                       scene.fallback_commands(), scene.substitutes)
+                       scene.fallback_commands(), [*scene.substitutes, *notes])
 
 
 def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray, *,
                q_ghost: np.ndarray | None = None, forces: ForceMap | None = None,
                plane: tuple[np.ndarray, np.ndarray] | None = None,
-               max_frames: int = 600) -> Path:
+               max_frames: int = 600, notes: Sequence[str] = ()) -> Path:
     """Write :func:`replay_html` to ``path`` atomically (:func:`arbitrary_time.files.atomic_write`).
 
     Returns:
@@ -162,5 +165,5 @@ def write_html(path: str | Path, model: RobotModel, t: np.ndarray, q: np.ndarray
         ResultIOError: the file cannot be written.
     """
     text = replay_html(model, t, q, q_ghost=q_ghost, forces=forces, plane=plane,
-                       max_frames=max_frames)
+                       max_frames=max_frames, notes=notes)
     return atomic_write(path, text)
