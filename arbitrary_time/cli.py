@@ -378,7 +378,6 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from . import user_functions  # noqa: F401 (registers the "function" blocks)
     from .controllers import ADMITTANCE_MODELS, CONTROLLERS
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS, RATE_SOURCES

@@ -205,7 +205,6 @@ class SimulationConfig(Params):
 
 def block_registries() -> dict[str, Mapping[str, Any]]:
     """The registry behind each ``<name>`` / ``<name>_params`` pair of fields."""
-    from . import user_functions  # noqa: F401 (registers the "function" blocks)
     from .controllers import ADMITTANCE_MODELS, CONTROLLERS
     from .environments import ENVIRONMENTS
     from .observers import OBSERVERS

@@ -336,3 +336,8 @@ def make_environment(name: str, model: RobotModel,
                      params: Mapping[str, Any] | None = None) -> Environment:
     """Build a registered environment; unknown names list the registered ones."""
     return lookup(ENVIRONMENTS, name, "environment")(model, params)
+
+
+# The "function" block wraps a user function; it lives in user_functions, which needs this
+# module complete, and registers itself here on import (so every reader of the registry sees it).
+from . import user_functions  # noqa: E402, F401

@@ -433,3 +433,8 @@ def make_reference(name: str, model: RobotModel,
                    params: Mapping[str, Any] | None = None) -> Reference:
     """Build a registered reference; unknown names list the registered ones."""
     return lookup(REFERENCES, name, "reference")(model, params)
+
+
+# The "function" block wraps a user function; it lives in user_functions, which needs this
+# module complete, and registers itself here on import (so every reader of the registry sees it).
+from . import user_functions  # noqa: E402, F401

@@ -208,9 +208,9 @@ def test_closed_loop_push_yields_f_over_kd(panda):
 
 # --- configuration -------------------------------------------------------------------------------
 def test_task_references_need_the_task_admittance():
-    with pytest.raises(ConfigError, match="admittance_model = task"):
+    with pytest.raises(ConfigError, match="add --admittance-model task"):
         SimulationConfig(robot="panda", reference="line")
-    with pytest.raises(ConfigError, match="admittance_model = joint"):
+    with pytest.raises(ConfigError, match="or --admittance-model joint"):
         SimulationConfig(robot="panda", admittance_model="task")
     with pytest.raises(ConfigError, match="unknown admittance model"):
         SimulationConfig(robot="panda", admittance_model="cartesian")
