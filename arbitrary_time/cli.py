@@ -1,8 +1,15 @@
-"""Command line: ``atc-sim [run|list|check|paper|replay] ...`` (``atc-sim`` alone = ``paper``)."""
+"""Command line: ``atc-sim COMMAND ...`` (``atc-sim`` alone = ``paper``).
+
+Every command is one entry of :data:`COMMANDS`: its line in ``atc-sim --help`` and where its
+parser and its body live. Only the command that runs is imported, so ``--version``,
+``--help`` and ``list`` answer without loading matplotlib, the paper or the study.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
 import json
 import os
 import signal
@@ -10,9 +17,8 @@ import sys
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any, Mapping, NoReturn, Sequence
+from typing import Any, Callable, Mapping, NoReturn, Sequence
 
-from . import export, plotting
 from .exceptions import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -25,13 +31,8 @@ from .exceptions import (
     URDFDefectWarning,
 )
 from .naming import printable
-from .progress import ProgressBar, compile_notice
-from .study import command as study_command
-from .sweep import command as sweep_command
 from .termination import signals_as_interrupts
 
-SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study",
-               "sweep", "certify")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -136,37 +137,29 @@ def _config_fields() -> list[str]:
             if f.metadata.get("cli") is not False]
 
 
-def get_argument_parser() -> argparse.ArgumentParser:
-    """The ``atc-sim`` parser with its subcommands."""
-    parser = _Parser(prog="atc-sim", formatter_class=_Formatter, description=(
-        "Sensorless interaction control with arbitrary convergence time "
-        "(Yang, Hua and Li, TCAS-II 2022) for any URDF arm.\n\n"
-        "  atc-sim                       reproduce the paper's experiment (= atc-sim paper)\n"
-        "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
-        "  atc-sim list | check | replay DIR"))
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    run = sub.add_parser("run", formatter_class=_Formatter, help="simulate one configuration",
+def _add_run_parser(sub: Any, formatter: type) -> None:
+    run = sub.add_parser("run", formatter_class=formatter, help=COMMANDS["run"].help,
                          description="Simulate one closed-loop run and save result.npz, "
                                      "metadata.json, config.toml and summary.json.")
     _add_run_args(run)
     run.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    listing = sub.add_parser("list", formatter_class=_Formatter,
-                             help="registered robots, observers, controllers, environments")
+
+def _add_list_parser(sub: Any, formatter: type) -> None:
+    listing = sub.add_parser("list", formatter_class=formatter, help=COMMANDS["list"].help)
     listing.add_argument("--params", action="store_true",
                          help="also list every parameter with its default and unit")
 
-    check = sub.add_parser("check", formatter_class=_Formatter,
-                           help="dynamics doctor: joints, mass, meshes, identity residuals")
+
+def _add_check_parser(sub: Any, formatter: type) -> None:
+    check = sub.add_parser("check", formatter_class=formatter, help=COMMANDS["check"].help)
     _add_robot_args(check, required=True)
     check.add_argument("--samples", type=int, default=5, help="random states to test")
     check.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    paper = sub.add_parser("paper", formatter_class=_Formatter,
-                           help="reproduce the paper's Section IV (Figs. 2-5) with a report")
+
+def _add_paper_parser(sub: Any, formatter: type) -> None:
+    paper = sub.add_parser("paper", formatter_class=formatter, help=COMMANDS["paper"].help)
     paper.add_argument("--out", default=DEFAULT_PAPER_DIR, metavar="DIR",
                        help="output folder for figures, report.md and metrics.json")
     paper.add_argument("--quick", action="store_true",
@@ -180,10 +173,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
                        help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
-    study_command.add_parser(sub, _Formatter, _add_robot_args)
 
-    replay = sub.add_parser("replay", formatter_class=_Formatter,
-                            help="meshcat replay of a saved run (live on 127.0.0.1, or --html)")
+def _add_study_parser(sub: Any, formatter: type) -> None:
+    from .study import command
+
+    command.add_parser(sub, formatter, _add_robot_args)
+
+
+def _add_replay_parser(sub: Any, formatter: type) -> None:
+    replay = sub.add_parser("replay", formatter_class=formatter, help=COMMANDS["replay"].help)
     replay.add_argument("directory", metavar="DIR", help="a run's output folder")
     replay.add_argument("--html", metavar="FILE",
                         help="write a self-contained HTML file instead of serving live")
@@ -194,10 +192,29 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=int, default=None,
                         help="port of the live viewer on 127.0.0.1 (default: a free one)")
     replay.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    export.add_parser(sub, _Formatter)
-    plotting.add_parser(sub, _Formatter)
-    sweep_command.add_sweep_parser(sub, _Formatter)
-    sweep_command.add_certify_parser(sub, _Formatter)
+
+
+def get_argument_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``atc-sim`` parser with its subcommands.
+
+    Args:
+        commands: the subcommands whose arguments are built (each imports its module);
+            the others are listed by name and help line only. None builds them all.
+    """
+    parser = _Parser(prog="atc-sim", formatter_class=_Formatter, description=(
+        "Sensorless interaction control with arbitrary convergence time "
+        "(Yang, Hua and Li, TCAS-II 2022) for any URDF arm.\n\n"
+        "  atc-sim                       reproduce the paper's experiment (= atc-sim paper)\n"
+        "  atc-sim --urdf arm.urdf       simulate your arm (= atc-sim run --urdf ...)\n"
+        "  atc-sim list | check | replay DIR"))
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, command in COMMANDS.items():
+        if commands is None or name in commands:
+            _resolve(command.add_parser)(sub, _Formatter)
+        else:
+            sub.add_parser(name, help=command.help, add_help=False)
     return parser
 
 
@@ -233,6 +250,7 @@ def _config_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import output_lock
     from .naming import default_output_dir
+    from .progress import ProgressBar, compile_notice, record_compile_seconds
     from .simulation import build_simulator, robot_from_config
 
     config = _config_from_args(args)
@@ -242,7 +260,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         default_output_dir(model.name, model.urdf_path if model.entry is None else None)
     html_inside = _html_in_output(args.html, out)
     simulator = build_simulator(config, model)  # refuses oversized or meaningless runs
-    compile_notice(enabled=not args.quiet)
+    compiling = compile_notice(enabled=not args.quiet)
     bar = ProgressBar(f"simulating {printable(model.name)}", simulator.n_steps,
                       enabled=not args.quiet, unit="step")
     with output_lock(out):
@@ -257,10 +275,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise
         finally:
             bar.close()
+        if compiling:
+            record_compile_seconds(bar.warmup_seconds)
         summary = _save_run(result, config, model, out, args.html, html_inside)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)
+    _warn_joint_ranges(summary["joint_limits"], result)
     return EXIT_OK
+
+
+def _warn_joint_ranges(found: Mapping[str, Any], result) -> None:
+    """One ``warning:`` line on stderr per joint that the run took beyond its URDF range."""
+    from .joint_ranges import format_excursions
+
+    for line in format_excursions(dict(found), result["t"] if result.n_samples else None):
+        sys.stderr.write(f"warning: {printable(line)}: the model's limits are not enforced, "
+                         "the run is outside what the URDF describes\n")
 
 
 def _html_in_output(html: str | None, out: Path) -> str | None:
@@ -287,6 +317,7 @@ def _save_run(result, config, model, out: Path, html: str | None,
               html_inside: str | None) -> dict[str, Any]:
     """Save the run's files as one unit (result, metadata, config, summary, inner HTML)."""
     from .config import to_toml
+    from .joint_ranges import excursions
     from .metrics import summarize
 
     summary = summarize(result)
@@ -296,6 +327,7 @@ def _save_run(result, config, model, out: Path, html: str | None,
     robot = result.metadata.get("robot", {})
     summary["urdf_defects"] = [d["text"] for d in robot.get("defects", [])]
     summary["inertia_repairs"] = [r["link"] for r in robot.get("repairs", [])]
+    summary["joint_limits"] = excursions(model, result["q"]) if "q" in result else {}
     extra = {"config.toml": to_toml(config).encode(),
              "summary.json": (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode()}
     page = _html_page(result, model) if html and result.n_samples else None  # 0: nothing to show
@@ -312,7 +344,15 @@ def _save_run(result, config, model, out: Path, html: str | None,
 def _html_page(result, model) -> str:
     from .visualization import replay_html
 
-    return replay_html(model, result["t"], result["q"], **_replay_extras(result, model))
+    return replay_html(model, result["t"], result["q"], notes=_range_notes(result, model),
+                       **_replay_extras(result, model))
+
+
+def _range_notes(result, model) -> list[str]:
+    """One line per joint that the run took beyond its URDF range."""
+    from .joint_ranges import excursions, format_excursions
+
+    return format_excursions(excursions(model, result["q"]), result["t"])
 
 
 def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None) -> None:
@@ -399,6 +439,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
+    from .progress import ProgressBar, compile_notice
 
     compile_notice(enabled=not args.quiet)
     with ProgressBar("paper", 100, enabled=not args.quiet, unit="%") as bar:
@@ -456,17 +497,26 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         _html_in_output(args.html, Path(args.directory))  # never over the run's own files
     result, model = load_for_replay(args.directory)
     report_robot(model)
+    notes = _range_notes(result, model)
+    for line in notes:
+        sys.stderr.write(f"warning: {printable(line)}\n")
     extras = _replay_extras(result, model)
     if not args.ghost:
         extras.pop("q_ghost", None)
     if args.html:
-        path = write_html(args.html, model, result["t"], result["q"], **extras)
+        path = write_html(args.html, model, result["t"], result["q"], notes=notes, **extras)
         print(f"wrote {printable(path)}")
         return EXIT_OK
-    replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
-                port=args.port, on_ready=lambda url: print(f"viewer at {url}", flush=True),
-                **extras)
+    try:
+        replay_live(model, result["t"], result["q"], speed=args.speed, loop=args.loop,
+                    port=args.port, on_ready=lambda url: print(
+                        f"viewer at {url} (Ctrl-C stops it)", flush=True), **extras)
+    except KeyboardInterrupt:  # the way to quit the viewer, not an error
+        print("viewer stopped", flush=True)
     return EXIT_OK
+
+
+REPAIR_HINT = "--repair-inertia makes them consistent (smallest change), --strict refuses them"
 
 
 def report_robot(model) -> None:
@@ -474,9 +524,16 @@ def report_robot(model) -> None:
     from .inertia_repair import format_repairs
 
     repaired = {r.link for r in model.repairs}
-    for defect in model.defects:
-        if defect.link not in repaired:
-            sys.stderr.write(f"warning: URDF defect: {printable(defect)}\n")
+    left = [d for d in model.defects if d.link not in repaired]
+    for defect in left:
+        sys.stderr.write(f"warning: URDF defect: {printable(defect)}\n")
+    if left:
+        sys.stderr.write(f"warning: {len(left)} URDF defect(s) simulated as written: "
+                         f"{REPAIR_HINT}\n")
+    if model.undriven_joints:
+        from .model import undriven_message
+
+        sys.stderr.write(f"warning: {printable(undriven_message(model.undriven_joints))}\n")
     if model.repairs:
         sys.stderr.write(f"repaired the inertia of {len(model.repairs)} link(s) "
                          f"(--repair-inertia):\n{format_repairs(model.repairs)}\n")
@@ -486,10 +543,54 @@ def _folders(paths) -> list[str]:
     return [str(Path(p).expanduser().resolve()) for p in paths or ()]
 
 
-COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
-            "replay": _cmd_replay, "export": export.run, "plot": plotting.run,
-            "study": study_command.run, "sweep": sweep_command.cmd_sweep,
-            "certify": sweep_command.cmd_certify}
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """One ``atc-sim`` subcommand.
+
+    Attributes:
+        help: its line in ``atc-sim --help``.
+        add_parser: ``f(subparsers, formatter_class)`` that adds the subparser named like the
+            command, or ``"module:function"`` naming it (imported only when it is needed).
+        run: ``f(args) -> exit code``, or ``"module:function"``.
+    """
+
+    help: str
+    add_parser: Callable[[Any, type], None] | str
+    run: Callable[[argparse.Namespace], int] | str
+
+
+def _resolve(target: Callable[..., Any] | str) -> Callable[..., Any]:
+    """A callable, or the one a ``"module:function"`` string names (importing the module)."""
+    if callable(target):
+        return target
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+COMMANDS: dict[str, Command] = {
+    "run": Command("simulate one configuration", _add_run_parser, _cmd_run),
+    "list": Command("registered robots, observers, controllers, environments",
+                    _add_list_parser, _cmd_list),
+    "check": Command("dynamics doctor: joints, mass, meshes, identity residuals",
+                     _add_check_parser, _cmd_check),
+    "paper": Command("reproduce the paper's Section IV (Figs. 2-5) with a report",
+                     _add_paper_parser, _cmd_paper),
+    "study": Command("robustness study: model error, sensors, delay, control rate",
+                     _add_study_parser, "arbitrary_time.study.command:run"),
+    "replay": Command("meshcat replay of a saved run (live on 127.0.0.1, or --html)",
+                      _add_replay_parser, _cmd_replay),
+    "export": Command("a saved run as CSV",
+                      "arbitrary_time.export:add_parser", "arbitrary_time.export:run"),
+    "plot": Command("standard figures of a saved run (and their data as CSV)",
+                    "arbitrary_time.plotting:add_parser", "arbitrary_time.plotting:run"),
+    "sweep": Command("many runs over axes of the configuration, resumable",
+                     "arbitrary_time.sweep.command:add_sweep_parser",
+                     "arbitrary_time.sweep.command:cmd_sweep"),
+    "certify": Command("settling-time certificate over many random starts",
+                       "arbitrary_time.sweep.command:add_certify_parser",
+                       "arbitrary_time.sweep.command:cmd_certify"),
+}
+"""Every subcommand, in the order ``--help`` lists them; adding one is one entry here."""
 
 
 def _normalize(argv: list[str]) -> list[str]:
@@ -499,7 +600,7 @@ def _normalize(argv: list[str]) -> list[str]:
     first = next((a for a in argv if a != "--debug"), None)
     if first is None:
         return argv + ["paper"]
-    if first in SUBCOMMANDS or first in ("-h", "--help", "--version"):
+    if first in COMMANDS or first in ("-h", "--help", "--version"):
         return argv
     return ["run", *argv]
 
@@ -524,13 +625,15 @@ def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     try:
         with signals_as_interrupts():
-            args = get_argument_parser().parse_args(argv)
+            chosen = next((a for a in argv if a != "--debug"), None)
+            parser = get_argument_parser([chosen] if chosen in COMMANDS else [])
+            args = parser.parse_args(argv)
             if args.version:
                 from . import __version__
 
                 print(f"atc-sim (arbitrary-time) {__version__}")
                 return EXIT_OK
-            return COMMANDS[args.command](args)
+            return _resolve(COMMANDS[args.command].run)(args)
     except ArbitraryTimeError as exc:
         if debug:
             traceback.print_exc()

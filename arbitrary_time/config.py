@@ -53,7 +53,9 @@ class SimulationConfig(Params):
     q0: tuple[float, ...] = param((), "any", "rad", "initial configuration",
                                   default_text="q_d(0) + initial offset")
     dq0: tuple[float, ...] = param((), "any", "rad/s", "initial velocity", default_text="0")
-    initial_offset: float = param(0.2, "any", "rad", "offset of q(0) from q_d(0) per joint")
+    initial_offset: float = param(0.2, "any", "rad", "offset of q(0) from q_d(0) per joint "
+                                  "(prismatic: the same fraction of its range as of a turn; "
+                                  "kept 1 % inside the limits)")
     observer: str = param("arbitrary_time", doc="force observer", registry="observer")
     observer_params: Mapping[str, Any] = param(
         {}, doc="observer parameter, e.g. T_o1=0.5", kind="table")
@@ -135,12 +137,18 @@ class SimulationConfig(Params):
                 raise ConfigError(f"unknown {what} {key!r}; choose from "
                                   f"{', '.join(registry)}", name)
             registry[key].Params.from_mapping(getattr(self, f"{name}_params"))
-        task_ref = block_registries()["reference"][self.reference].task_space
+        references = block_registries()["reference"]
+        task_ref = references[self.reference].task_space
         if task_ref != block_registries()["admittance"][self.admittance_model].task_space:
-            raise ConfigError(f"reference {self.reference!r} is "
-                              f"{'a task-space' if task_ref else 'a joint-space'} trajectory; "
-                              f"it needs admittance_model = "
-                              f"{'task' if task_ref else 'joint'}", "admittance_model")
+            if task_ref:
+                raise ConfigError(f"reference {self.reference!r} is a task-space trajectory; "
+                                  "it needs the task-space admittance: add --admittance-model "
+                                  "task (TOML: admittance_model = \"task\")", "admittance_model")
+            task_names = ", ".join(n for n, r in references.items() if r.task_space)
+            raise ConfigError(f"reference {self.reference!r} is a joint-space trajectory; "
+                              f"admittance_model {self.admittance_model!r} needs a task-space "
+                              f"one: add --reference NAME with NAME one of {task_names}, or "
+                              "--admittance-model joint", "admittance_model")
 
     @classmethod
     def field_names(cls) -> list[str]:

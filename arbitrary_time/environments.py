@@ -10,11 +10,11 @@ import abc
 from typing import Any, Mapping
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from .block import Block, lookup
 from .exceptions import ParameterError
+from .lazy_import import pin
 from .model import RobotModel
 from .parameters import Params, param, per_joint
 from .signals import Signals
@@ -336,3 +336,8 @@ def make_environment(name: str, model: RobotModel,
                      params: Mapping[str, Any] | None = None) -> Environment:
     """Build a registered environment; unknown names list the registered ones."""
     return lookup(ENVIRONMENTS, name, "environment")(model, params)
+
+
+# The "function" block wraps a user function; it lives in user_functions, which needs this
+# module complete, and registers itself here on import (so every reader of the registry sees it).
+from . import user_functions  # noqa: E402, F401

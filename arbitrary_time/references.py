@@ -14,11 +14,13 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import pinocchio as pin
+from numba import njit
 
 from .block import Block, lookup
 from .exceptions import ConfigError, ParameterError
 from .files import read_text_bounded
+from .joint_ranges import rad_scale
+from .lazy_import import pin
 from .model import RobotModel
 from .parameters import Params, param, per_joint
 
@@ -53,7 +55,9 @@ class SinusoidParams(Params):
     """θ_d,i = c_i + a_i sin(2π f_i t + φ_i); center () = the robot's home posture."""
 
     owner = "reference.sinusoid"
-    amplitude: tuple = param((0.2,), "nonneg", "rad", "amplitude per joint (1 or nv values)")
+    amplitude: tuple = param((0.2,), "nonneg", "rad", "amplitude per joint (1 value [rad], "
+                             "on prismatic joints scaled to their range; or nv values, each in "
+                             "its joint's unit)")
     frequency: tuple = param((0.2,), "nonneg", "Hz", "frequency per joint (1 or nv values)")
     phase: tuple = param((0.0,), "any", "rad", "phase per joint (1 or nv values)")
     center: tuple = param((), "any", "rad", "center posture in joint coordinates; () = home")
@@ -70,6 +74,8 @@ class JointSinusoid(Reference):
         super().__init__(model, params)
         p = self.params
         self.amplitude = self._per_joint(p.amplitude, "amplitude")
+        if len(p.amplitude) == 1:  # one value in rad: its share of a prismatic joint's range
+            self.amplitude = self.amplitude * rad_scale(model)
         self.omega = 2 * np.pi * self._per_joint(p.frequency, "frequency")
         self.phase = self._per_joint(p.phase, "phase")
         if p.center:
@@ -135,11 +141,7 @@ class _CSVSpline:
         if not np.all(np.isfinite(data)) or np.any(np.diff(data[:, 0]) <= 0):
             raise ConfigError("times must be finite and strictly increasing", str(path))
         self.t, self.y = data[:, 0], data[:, 1:]
-        # natural cubic spline (zero second derivative at both ends): a tridiagonal system,
-        # solved by scipy in O(n) time and memory
-        from scipy.interpolate import CubicSpline  # imported here: ~30 MB only CSV runs need
-
-        self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
+        self.m = natural_curvatures(self.t, np.ascontiguousarray(self.y))
         self.path = path
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -147,7 +149,49 @@ class _CSVSpline:
             raise ConfigError(f"the run spans [{t[0]:g}, {t[-1]:g}] s but the CSV covers "
                               f"[{self.t[0]:g}, {self.t[-1]:g}] s", str(self.path))
         t = np.clip(t, self.t[0], self.t[-1])  # the 1e-12 tolerance above: no extrapolation
-        return self.spline(t), self.spline(t, 1), self.spline(t, 2)
+        return natural_spline(self.t, self.y, self.m, t)
+
+
+@njit(cache=True)
+def natural_curvatures(knots: np.ndarray, y: np.ndarray) -> np.ndarray:
+    r"""Knot curvatures M (n, w) of the natural cubic spline through (knots (n,), y (n, w)).
+
+    .. math:: h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1}
+              = 6 (s_i - s_{i-1}), \quad M_0 = M_{n-1} = 0
+
+    (h_i the knot spacings, s_i the chord slopes): a strictly diagonally dominant tridiagonal
+    system, solved by the Thomas algorithm in O(n) time and memory.
+    """
+    n, w = y.shape
+    m = np.zeros((n, w))
+    c = np.zeros(n)  # the eliminated super-diagonal
+    d = np.zeros((n, w))
+    for i in range(1, n - 1):
+        h0, h1 = knots[i] - knots[i - 1], knots[i + 1] - knots[i]
+        pivot = 2.0 * (h0 + h1) - h0 * c[i - 1]
+        c[i] = h1 / pivot
+        for j in range(w):
+            rhs = 6.0 * ((y[i + 1, j] - y[i, j]) / h1 - (y[i, j] - y[i - 1, j]) / h0)
+            d[i, j] = (rhs - h0 * d[i - 1, j]) / pivot
+    for i in range(n - 2, 0, -1):
+        for j in range(w):
+            m[i, j] = d[i, j] - c[i] * m[i + 1, j]
+    return m
+
+
+def natural_spline(knots: np.ndarray, y: np.ndarray, m: np.ndarray,
+                   t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Value, first and second derivative of the cubic spline with knot curvatures ``m`` at
+    ``t`` (inside the knots), each (len(t), w): on [t_i, t_{i+1}], with a = (t_{i+1} − t)/h_i,
+    b = 1 − a, q = a y_i + b y_{i+1} + ((a³ − a) M_i + (b³ − b) M_{i+1}) h_i² / 6.
+    """
+    i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+    h = (knots[i + 1] - knots[i])[:, None]
+    a = (knots[i + 1][:, None] - t[:, None]) / h
+    b = 1.0 - a
+    q = a * y[i] + b * y[i + 1] + ((a ** 3 - a) * m[i] + (b ** 3 - b) * m[i + 1]) * h ** 2 / 6
+    dq = (y[i + 1] - y[i]) / h + ((1 - 3 * a ** 2) * m[i] + (3 * b ** 2 - 1) * m[i + 1]) * h / 6
+    return q, dq, a * m[i] + b * m[i + 1]
 
 
 class CSVTrajectory(Reference):
@@ -389,3 +433,8 @@ def make_reference(name: str, model: RobotModel,
                    params: Mapping[str, Any] | None = None) -> Reference:
     """Build a registered reference; unknown names list the registered ones."""
     return lookup(REFERENCES, name, "reference")(model, params)
+
+
+# The "function" block wraps a user function; it lives in user_functions, which needs this
+# module complete, and registers itself here on import (so every reader of the registry sees it).
+from . import user_functions  # noqa: E402, F401
