@@ -286,6 +286,9 @@ def config_from_table(data: dict[str, Any], folder: Path, where: str,
             (plant["urdf"].endswith(".urdf") or "/" in plant["urdf"]) and \
             not Path(plant["urdf"]).is_absolute():
         plant["urdf"] = str((folder / plant["urdf"]).resolve())
+    if isinstance(plant, dict) and isinstance(plant.get("mjcf"), str) and plant["mjcf"] \
+            and not Path(plant["mjcf"]).is_absolute():
+        plant["mjcf"] = str((folder / plant["mjcf"]).resolve())
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():

@@ -62,6 +62,28 @@ class PlantParams(Params):
     damping: str = param("none", doc="'urdf' adds the plant URDF's <dynamics damping, friction> "
                                      "to viscous_friction and coulomb_friction",
                          choices=("none", "urdf"))
+    # --- the engine (extension; see arbitrary_time.mujoco_plant and paper-notes §MuJoCo) ---
+    engine: str = param("pinocchio", doc="physics engine integrating the plant: 'pinocchio' "
+                        "(ABA + our RK4) or 'mujoco' (needs pip install "
+                        "\"arbitrary-time[mujoco]\")", choices=("pinocchio", "mujoco"))
+    mjcf: str = param("", doc="engine 'mujoco': an MJCF file as the plant (its joints matched "
+                      "to the model's by name; '' = compiled from the plant's URDF)")
+    mujoco_integrator: str = param("", doc="engine 'mujoco': MuJoCo's integrator ('' = the "
+                                   "run's: rk4 -> RK4, semi_implicit_euler -> Euler)",
+                                   choices=("", "rk4", "euler", "implicit", "implicitfast"))
+    contact: str = param("engine", doc="engine 'mujoco', environment 'contact' kind 'plane': "
+                         "'engine' puts the plane into MuJoCo's scene, 'environment' keeps "
+                         "our penalty law (applied as a passive force)",
+                         choices=("engine", "environment"))
+    contact_friction: float = param(0.0, "nonneg", "", "engine contact: Coulomb friction "
+                                    "coefficient mu between tool and surface")
+    contact_impedance: float = param(0.01, "open01", "", "engine contact: MuJoCo's "
+                                     "impedance d (solimp dmin = dmax); the contact's extra "
+                                     "inertia is d/(1 - d) of the tool body's reference mass")
+    contact_impratio: float = param(100.0, "positive", "", "engine contact: MuJoCo's "
+                                    "impratio (friction rows R_n / impratio: stiffer stick)")
+    tool_radius: float = param(1e-3, "positive", "m", "engine contact: radius of the tool "
+                               "sphere centred at the contact frame")
 
     def is_nominal(self) -> bool:
         """True when the plant is exactly the model (every default)."""
@@ -112,6 +134,18 @@ def _per_body(values: tuple, name: str, n: int, width: int = 1) -> np.ndarray:
     return arr.reshape(n, width)
 
 
+def scaled_inertias(inertias: list[pin.Inertia], params: PlantParams) -> list[pin.Inertia]:
+    """Each body's inertia with mass_scale, com_offset and inertia_scale applied (module
+    docstring), one per moving body in order.
+    """
+    n = len(inertias)
+    scale = _per_body(params.mass_scale, "mass_scale", n)[:, 0]
+    kappa = _per_body(params.inertia_scale, "inertia_scale", n)[:, 0]
+    shift = _per_body(params.com_offset, "com_offset", n, 3)
+    return [pin.Inertia(s * old.mass, old.lever + c, k * s * old.inertia)
+            for old, s, k, c in zip(inertias, scale, kappa, shift)]
+
+
 def build_plant(model: RobotModel, params: PlantParams,
                 lock: Any = None, gravity: float | None = None
                 ) -> tuple[RobotModel, JointFriction | None]:
@@ -122,6 +156,7 @@ def build_plant(model: RobotModel, params: PlantParams,
     Raises:
         ConfigError: a plant URDF with other joints, an unknown payload frame, bad counts.
     """
+    _check_engine_keys(params)
     if params.is_nominal():
         return model, None
     base = model
@@ -131,14 +166,8 @@ def build_plant(model: RobotModel, params: PlantParams,
             raise ConfigError(f"the plant URDF has joints {list(base.joint_names)}, the model "
                               f"{list(model.joint_names)}; they must be the same", "plant.urdf")
     pm = pin.Model(base.model)
-    n_bodies = pm.njoints - 1
-    scale = _per_body(params.mass_scale, "mass_scale", n_bodies)[:, 0]
-    kappa = _per_body(params.inertia_scale, "inertia_scale", n_bodies)[:, 0]
-    shift = _per_body(params.com_offset, "com_offset", n_bodies, 3)
-    for j in range(1, pm.njoints):
-        old = pm.inertias[j]
-        pm.inertias[j] = pin.Inertia(scale[j - 1] * old.mass, old.lever + shift[j - 1],
-                                     kappa[j - 1] * scale[j - 1] * old.inertia)
+    for j, inertia in enumerate(scaled_inertias(list(pm.inertias)[1:], params), start=1):
+        pm.inertias[j] = inertia
     where = ""
     if params.payload_mass > 0:
         frame_name = params.payload_frame or base.default_ee_frame()
@@ -153,6 +182,21 @@ def build_plant(model: RobotModel, params: PlantParams,
     plant = base.with_model(pm, source=f"{base.source} (plant{where})")
     friction = _friction(plant, params)
     return plant, friction
+
+
+ENGINE_KEYS = ("mjcf", "mujoco_integrator", "contact", "contact_friction", "contact_impedance",
+               "contact_impratio", "tool_radius")
+
+
+def _check_engine_keys(params: PlantParams) -> None:
+    """MuJoCo's keys are refused with the Pinocchio plant (they would change nothing)."""
+    if params.engine == "mujoco":
+        return
+    default = PlantParams()
+    given = [k for k in ENGINE_KEYS if getattr(params, k) != getattr(default, k)]
+    if given:
+        raise ConfigError(f"plant key(s) {given} apply to engine = 'mujoco' only (this plant "
+                          f"is {params.engine!r}); add engine=mujoco", "plant.engine")
 
 
 def _friction(plant: RobotModel, params: PlantParams) -> JointFriction | None:

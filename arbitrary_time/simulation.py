@@ -111,7 +111,8 @@ class Simulator:
                  seed: int = 0, plant_model: RobotModel | None = None,
                  friction: JointFriction | None = None,
                  metadata: dict[str, Any] | None = None,
-                 wrench: WrenchEstimator | None = None) -> None:
+                 wrench: WrenchEstimator | None = None,
+                 plant_factory: Callable[..., Any] | None = None) -> None:
         self.model = model
         #: the simulated arm (the truth); the model itself unless ``[plant]`` says otherwise
         self.plant_model = plant_model if plant_model is not None else model
@@ -145,6 +146,12 @@ class Simulator:
         self.sensor_params = sensor if sensor is not None else SensorParams()
         self.seed = seed
         self.metadata = dict(metadata or {})
+        #: the plant integrator: ours (Plant) or another engine's, built by ``plant_factory``
+        self.plant = (plant_factory or Plant)(self.plant_model, environment, integrator,
+                                              self.h / self.n_sub, friction)
+        if hasattr(self.plant, "describe"):
+            self.metadata["plant"] = {**self.metadata.get("plant", {}),
+                                      "engine": self.plant.describe()}
         measured = [] if self.sensor_params.is_ideal() else \
             [("q_meas", model.nq, True), ("dq_meas", model.nv, True)]
         self.sim = Signals([("q", model.nq, True), ("dq", model.nv, True),
@@ -153,6 +160,8 @@ class Simulator:
                   "controller": controller.signals, "environment": environment.signals}
         if wrench is not None:
             blocks["wrench"] = wrench.signals
+        if getattr(self.plant, "signals", None) is not None:
+            blocks["engine"] = self.plant.signals
         names = set(self.sim.recorded)
         for sig in blocks.values():
             clash = names & set(sig.recorded)
@@ -163,8 +172,6 @@ class Simulator:
         self._blocks = blocks
         self._recorded = (self.sim, *blocks.values())  # the order of the record buffers
         self._check_recording_size()
-        self.plant = Plant(self.plant_model, environment, integrator, self.h / self.n_sub,
-                           friction)
 
     @property
     def n_records(self) -> int:
@@ -228,7 +235,8 @@ class Simulator:
         stride = max(1, self.n_steps // 200)
         tau_ext_hat = obs.tau_ext_hat  # the blocks' buffers, updated in place
         q_r, dq_r, ddq_r = adm.q_r, adm.dq_r, adm.ddq_r
-        obs_step, ctrl_step, env_torque = obs.step, ctrl.step, env.torque
+        obs_step, ctrl_step = obs.step, ctrl.step
+        env_torque = getattr(plant, "external_torque", env.torque)  # an engine's own contact
         task = self.task_space
         adm_step: Any = getattr(adm, "step_task" if task else "step")
         wrench_step = self.wrench.step if self.wrench is not None else None
@@ -311,6 +319,8 @@ class Simulator:
         if self.wrench is not None:
             self.wrench.reset()
         self.environment.signals.clear()
+        if getattr(self.plant, "signals", None) is not None:
+            self.plant.signals.clear()
 
     def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
         value = float(check[which][idx])
@@ -383,6 +393,11 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     plant_params = config.plant_params
     plant_model, friction = build_plant(model, plant_params, lock=config.lock,
                                         gravity=config.gravity)
+    plant_factory = None
+    if plant_params.engine == "mujoco":
+        from .mujoco_plant import make_mujoco_plant
+
+        plant_factory = make_mujoco_plant(plant_params)
     h = config.control_period
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
@@ -418,7 +433,7 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
                      integrator=config.integrator, record_every=config.record_every, q0=q0,
                      dq0=dq0, torque_limit=limit, sensor=config.sensor_params,
                      seed=config.seed, plant_model=plant_model, friction=friction,
-                     metadata=metadata, wrench=wrench)
+                     metadata=metadata, wrench=wrench, plant_factory=plant_factory)
 
 
 def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,
