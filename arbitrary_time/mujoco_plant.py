@@ -348,6 +348,7 @@ class MujocoPlant:
         R = d.xmat[body].reshape(3, 3)
         sphere, plane = m.geom("atc_tool").id, m.geom("atc_surface").id
         self._sphere, self._body_id = sphere, body
+        m.geom_sameframe[[sphere, plane]] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE  # placed now
         m.geom_pos[sphere] = R.T @ (x_frame - d.xpos[body])
         n = env.normal
         m.geom_pos[plane] = env.point - p.tool_radius * n
