@@ -438,6 +438,8 @@ def _replay_extras(result, model) -> dict[str, Any]:
                                           frame or model.default_ee_frame())
         extras["forces"] = {"true": (points, result["f_ext"]),
                             "estimated": (points, np.asarray(hat))}
+        if "f_tangent" in result:  # a MuJoCo plant's friction, part of the true force
+            extras["forces"]["friction"] = (points, result["f_tangent"])
     config = result.metadata.get("config", {})
     if config.get("environment") == "contact":
         from .environments import EndEffectorContact

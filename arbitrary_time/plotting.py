@@ -13,6 +13,9 @@ Figures (each as ``<name>.<format>`` plus ``<name>.csv``, see :mod:`arbitrary_ti
     (dotted) and designed settling-time bounds (dashed), as in the run's summary.
 ``gain``
     the observer's adaptive gain αo (runs of the ``arbitrary_time`` observer only).
+``contact``
+    the engine's normal contact force and the magnitude of its tangential (friction) force
+    [N] (runs whose plant is MuJoCo with engine contact).
 """
 
 from __future__ import annotations
@@ -153,12 +156,29 @@ def gain(result: SimulationResult) -> Any:
     return fig
 
 
+def contact(result: SimulationResult) -> Any:
+    """The engine's normal and tangential (friction) contact forces."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 2.8))
+    ax.plot(result.t, result["f_normal"][:, 0], color="k", label="normal f_n")
+    ax.plot(result.t, np.linalg.norm(result["f_tangent"], axis=1), color="tab:purple",
+            ls="--", label="tangential ‖f_t‖ (friction)")
+    ax.set_title("contact forces (MuJoCo)", loc="left", fontsize=9)
+    ax.set(xlabel="time [s]", ylabel="[N]")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    fig.suptitle(_subtitle(result), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 FIGURES: dict[str, tuple[Callable[[SimulationResult], Any], tuple[str, ...]]] = {
     "tracking": (tracking, ("q", "q_d")),
     "force": (force, ("tau_ext", "tau_ext_hat")),
     "torque": (torque, ("tau",)),
     "convergence": (convergence, ("q", "tau_ext", "tau_ext_hat")),
     "gain": (gain, ("alpha_o",)),
+    "contact": (contact, ("f_normal", "f_tangent")),
 }
 
 

@@ -32,7 +32,7 @@ JOINT_SIGNALS: dict[str, str] = {
     "alpha_o": "torque_rate", "u_bar": "torque_rate", "r_o": "torque_rate2",
     "e_vir": "momentum",
 }
-CARTESIAN_SIGNALS: dict[str, str] = {"f_ext": "N", "contact_point": "m"}
+CARTESIAN_SIGNALS: dict[str, str] = {"f_ext": "N", "contact_point": "m", "f_tangent": "N"}
 DESCRIPTIONS: dict[str, str] = {
     "t": "time", "q": "joint configuration", "dq": "joint velocity",
     "q_d": "desired trajectory", "dq_d": "desired velocity",
@@ -44,6 +44,8 @@ DESCRIPTIONS: dict[str, str] = {
     "alpha_o": "observer's adaptive gain", "r_o": "gain adaptation term",
     "u_bar": "observer's filtered switching term",
     "f_ext": "contact force (world frame)", "contact_point": "contact frame position",
+    "f_normal": "engine's normal contact force [N]",
+    "f_tangent": "engine's tangential (friction) contact force (world frame)",
 }
 
 
