@@ -43,7 +43,8 @@ INSTALL_HINT = 'pip install "arbitrary-time[mujoco]"'
 INTEGRATOR_NAMES = {"rk4": "RK4", "euler": "Euler", "implicit": "implicit",
                     "implicitfast": "implicitfast"}
 FROM_RUN_INTEGRATOR = {"rk4": "rk4", "semi_implicit_euler": "euler"}
-_PLANTS: dict[int, "MujocoPlant"] = {}  # id(MjData) -> plant, for the passive callback
+#: the plant inside mj_step, for MuJoCo's process-wide passive callback (set only then)
+_ACTIVE: list["MujocoPlant | None"] = [None]
 
 
 def import_mujoco() -> Any:
@@ -62,8 +63,8 @@ def import_mujoco() -> Any:
 
 def _passive(m: Any, d: Any) -> None:
     """MuJoCo's passive-force callback: the active plant's environment torque."""
-    plant = _PLANTS.get(id(d))
-    if plant is not None:
+    plant = _ACTIVE[0]
+    if plant is not None and d is plant.d:
         plant.add_environment(d)
 
 
@@ -116,7 +117,10 @@ def contact_solref(stiffness: float, damping: float, impedance: float,
     :math:`k = K(1-d)\hat A_0` and :math:`b = C(1-d)\hat A_0`.
 
     Args:
-        stiffness: K [N/m]. damping: C [N s/m]. impedance: d in (0, 1). invweight: Â0 [1/kg].
+        stiffness: K [N/m].
+        damping: C [N s/m].
+        impedance: d in (0, 1).
+        invweight: Â0 [1/kg].
 
     Returns:
         (solref[0], solref[1]) = (-k, -b).
@@ -154,9 +158,9 @@ def _inertia_into(m: Any, body: int, inertia: pin.Inertia) -> None:
 def _body_inertia(m: Any, body: int) -> pin.Inertia:
     """MuJoCo's body inertia as a Pinocchio inertia in the body frame."""
     mujoco = import_mujoco()
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, m.body_iquat[body])
-    R = R.reshape(3, 3)
+    flat = np.zeros(9)
+    mujoco.mju_quat2Mat(flat, m.body_iquat[body])
+    R = flat.reshape(3, 3)
     return pin.Inertia(float(m.body_mass[body]), m.body_ipos[body].copy(),
                        R @ np.diag(m.body_inertia[body]) @ R.T)
 
@@ -218,8 +222,6 @@ class MujocoPlant:
         if self.engine_contact:
             self._place_contact()
         self._callback = not self.engine_contact and environment.name != "none"
-        if self._callback:
-            _PLANTS[id(self.d)] = self
         nv = plant_model.nv
         self._q_stage = plant_model.home().copy()
         self._dq_stage = np.zeros(nv)
@@ -228,9 +230,6 @@ class MujocoPlant:
         self._f6 = np.zeros(6)
         self.signals = Signals([("f_normal", 1, True), ("f_tangent", 3, True)]) \
             if self.engine_contact else None
-
-    def __del__(self) -> None:
-        _PLANTS.pop(id(getattr(self, "d", None)), None)
 
     # --- construction ------------------------------------------------------------------------
     def _spec(self) -> Any:
@@ -253,16 +252,18 @@ class MujocoPlant:
 
     def _add_contact_geometry(self, spec: Any) -> None:
         mujoco, p = self._mj, self.params
-        env = self.environment.params  # type: ignore[attr-defined]
+        env: Any = self.environment.params
         body = spec.body(self._tool_body)
         body.add_geom(name="atc_tool", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                      size=[p.tool_radius, 0, 0], contype=1, conaffinity=1, density=0.0,
-                      condim=3)
+                      size=[p.tool_radius, 0, 0], contype=0, conaffinity=0, density=0.0)
         spec.worldbody.add_geom(name="atc_surface", type=mujoco.mjtGeom.mjGEOM_PLANE,
-                                size=[1.0, 1.0, 0.01], contype=1, conaffinity=1, priority=1,
-                                condim=3, friction=[p.contact_friction, 0.0, 0.0],
-                                solimp=[p.contact_impedance, p.contact_impedance, 0.001, 0.5,
-                                        2.0], margin=0.0)
+                                size=[1.0, 1.0, 0.01], contype=0, conaffinity=0)
+        # the one contact there is: an explicit pair (its own solref for the friction rows)
+        spec.add_pair(name="atc_contact", geomname1="atc_surface", geomname2="atc_tool",
+                      condim=3, friction=[p.contact_friction, p.contact_friction, 0.0, 0.0,
+                                          0.0],
+                      solimp=[p.contact_impedance, p.contact_impedance, 0.001, 0.5, 2.0],
+                      margin=0.0, gap=0.0)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = p.contact_impratio
         self._surface = (float(env.stiffness), float(env.damping))
@@ -278,7 +279,12 @@ class MujocoPlant:
             raise ConfigError(f"the MuJoCo plant's joints do not match the model's by name "
                               f"(only in MuJoCo: {extra}; only in the model: {missing})",
                               "plant.mjcf")
-        q_pin, q_mj, c_pin, c_mj, v_pin, v_mj = [], [], [], [], [], []
+        q_pin: list[int] = []
+        q_mj: list[int] = []
+        c_pin: list[int] = []
+        c_mj: list[int] = []
+        v_pin: list[int] = []
+        v_mj: list[int] = []
         for jid, name in enumerate(wanted, start=1):
             pj = model.model.joints[model.model.getJointId(name)]
             mj = m.joint(name)
@@ -290,9 +296,12 @@ class MujocoPlant:
             (c_mj if pj.nq == 2 else q_mj).append(int(mj.qposadr[0]))
             v_pin.append(pj.idx_v)
             v_mj.append(int(mj.dofadr[0]))
-        self._q_pin, self._q_mj = np.array(q_pin, int), np.array(q_mj, int)
-        self._c_pin, self._c_mj = np.array(c_pin, int), np.array(c_mj, int)
-        self._v_pin, self._v_mj = np.array(v_pin, int), np.array(v_mj, int)
+        def index(values: list[int]) -> np.ndarray:
+            return np.array(values, dtype=np.int64)
+
+        self._q_pin, self._q_mj = index(q_pin), index(q_mj)
+        self._c_pin, self._c_mj = index(c_pin), index(c_mj)
+        self._v_pin, self._v_mj = index(v_pin), index(v_mj)
         n = model.nv
         self._identity = (not c_pin and np.array_equal(self._q_pin, np.arange(n))
                           and np.array_equal(self._q_mj, np.arange(n))
@@ -357,15 +366,20 @@ class MujocoPlant:
         m.geom_quat[plane] = quat
         invweight = float(m.body_invweight0[body, 0])
         K, C = self._surface
-        m.geom_solref[plane] = contact_solref(K, C, p.contact_impedance, invweight)
+        pair = m.pair("atc_contact").id
+        m.pair_solref[pair] = contact_solref(K, C, p.contact_impedance, invweight)
+        m.pair_solreffriction[pair] = contact_solref(K, p.contact_friction_damping,
+                                                     p.contact_impedance, invweight)
         d_imp = p.contact_impedance
         self.contact_info = {
             "geometry": f"sphere r = {p.tool_radius:g} m at frame {env.frame!r} (body "
                         f"{self._tool_body!r}); plane through point - r n",
             "stiffness": K, "damping": C, "friction": p.contact_friction,
             "impedance": d_imp, "impratio": p.contact_impratio, "cone": "elliptic",
-            "solref": m.geom_solref[plane].tolist(),
-            "solimp": m.geom_solimp[plane].tolist(),
+            "friction_damping": p.contact_friction_damping,
+            "solref": m.pair_solref[pair].tolist(),
+            "solreffriction": m.pair_solreffriction[pair].tolist(),
+            "solimp": m.pair_solimp[pair].tolist(),
             "invweight0": invweight,
             "added_mass": d_imp / ((1.0 - d_imp) * invweight)}
 
@@ -405,9 +419,16 @@ class MujocoPlant:
             d.qfrc_applied[:] = tau
         else:
             d.qfrc_applied[self._v_mj] = tau[self._v_pin]
-        if self._callback and self._mj.get_mjcb_passive() is not _passive:
+        if self._callback:  # the callback is process-wide: installed for this step only
+            _ACTIVE[0] = self
             self._mj.set_mjcb_passive(_passive)
-        self._mj.mj_step(self.m, d)
+            try:
+                self._mj.mj_step(self.m, d)
+            finally:
+                self._mj.set_mjcb_passive(None)
+                _ACTIVE[0] = None
+        else:
+            self._mj.mj_step(self.m, d)
         self._store(q, dq)
         self._external(t_next, q, dq, tau_ext_next)
 

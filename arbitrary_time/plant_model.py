@@ -80,8 +80,13 @@ class PlantParams(Params):
     contact_impedance: float = param(0.01, "open01", "", "engine contact: MuJoCo's "
                                      "impedance d (solimp dmin = dmax); the contact's extra "
                                      "inertia is d/(1 - d) of the tool body's reference mass")
-    contact_impratio: float = param(100.0, "positive", "", "engine contact: MuJoCo's "
-                                    "impratio (friction rows R_n / impratio: stiffer stick)")
+    contact_impratio: float = param(1e4, "positive", "", "engine contact: MuJoCo's "
+                                    "impratio (friction rows' regulariser R_n / impratio; "
+                                    "the stick is viscous, friction_damping x impratio)")
+    contact_friction_damping: float = param(1.0, "positive", "N s/m", "engine contact: "
+                                            "damping C_f of the friction rows (solreffriction;"
+                                            " adds about mu C_f |v_t| to the normal force "
+                                            "while sliding)")
     tool_radius: float = param(1e-3, "positive", "m", "engine contact: radius of the tool "
                                "sphere centred at the contact frame")
 
@@ -185,7 +190,7 @@ def build_plant(model: RobotModel, params: PlantParams,
 
 
 ENGINE_KEYS = ("mjcf", "mujoco_integrator", "contact", "contact_friction", "contact_impedance",
-               "contact_impratio", "tool_radius")
+               "contact_impratio", "contact_friction_damping", "tool_radius")
 
 
 def _check_engine_keys(params: PlantParams) -> None:

@@ -147,8 +147,8 @@ class Simulator:
         self.seed = seed
         self.metadata = dict(metadata or {})
         #: the plant integrator: ours (Plant) or another engine's, built by ``plant_factory``
-        self.plant = (plant_factory or Plant)(self.plant_model, environment, integrator,
-                                              self.h / self.n_sub, friction)
+        self.plant: Any = (plant_factory or Plant)(self.plant_model, environment,
+                                                   integrator, self.h / self.n_sub, friction)
         if hasattr(self.plant, "describe"):
             self.metadata["plant"] = {**self.metadata.get("plant", {}),
                                       "engine": self.plant.describe()}
@@ -160,8 +160,9 @@ class Simulator:
                   "controller": controller.signals, "environment": environment.signals}
         if wrench is not None:
             blocks["wrench"] = wrench.signals
-        if getattr(self.plant, "signals", None) is not None:
-            blocks["engine"] = self.plant.signals
+        engine_signals = getattr(self.plant, "signals", None)  # an engine's contact forces
+        if engine_signals is not None:
+            blocks["engine"] = engine_signals
         names = set(self.sim.recorded)
         for sig in blocks.values():
             clash = names & set(sig.recorded)
