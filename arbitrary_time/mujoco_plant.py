@@ -71,8 +71,8 @@ def _passive(m: Any, d: Any) -> None:
 # --- the model -------------------------------------------------------------------------------
 def urdf_for_mujoco(robot: RobotModel) -> str:
     """The robot's URDF with what MuJoCo must not read removed: geometry (the plant adds its
-    own), <dynamics> (joint friction is set from ``[plant]``), transmissions; locked joints
-    welded (Pinocchio locks them at the reference it was given, 0 for the registered arms).
+    own), <dynamics> (joint friction is set from ``[plant]``), <limit> (the plant has no joint
+    limits, as the Pinocchio plant), transmissions; locked joints welded (Pinocchio locks them at the reference it was given, 0 for the registered arms).
     """
     import xml.etree.ElementTree as ET
 
@@ -89,14 +89,13 @@ def urdf_for_mujoco(robot: RobotModel) -> str:
             for e in link.findall(tag):
                 link.remove(e)
     for joint in root.iter("joint"):
-        for tag in ("dynamics", "safety_controller", "mimic", "calibration"):
+        for tag in ("dynamics", "limit", "safety_controller", "mimic", "calibration"):
             for e in joint.findall(tag):
                 joint.remove(e)
         if joint.get("name") in robot.locked_joints:
             joint.set("type", "fixed")
-            for tag in ("axis", "limit"):
-                for e in joint.findall(tag):
-                    joint.remove(e)
+            for e in joint.findall("axis"):
+                joint.remove(e)
     for tag in ("transmission", "gazebo"):
         for e in root.findall(tag):
             root.remove(e)
