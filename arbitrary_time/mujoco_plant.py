@@ -15,7 +15,7 @@ The plant has the interface of :class:`arbitrary_time.integrators.Plant` (``sing
   the radius along -n so the frame's depth is the sphere's. Kelvin–Voigt stiffness K [N/m] and
   damping C [N s/m] are mapped to ``solref = (-K (1-d) Â0, -C (1-d) Â0)`` with constant
   impedance ``solimp = (d, d, ...)``, Â0 the tool body's translational inverse weight at
-  qpos0 (paper-notes §16). Any other environment is evaluated at every integrator stage and
+  qpos0 (paper-notes §14). Any other environment is evaluated at every integrator stage and
   added to ``qfrc_passive`` (MuJoCo's passive-force callback).
 * **True external torque.** With engine contact,
   :math:`\tau_{ext} = \sum_c J_c^T(p_c)\, f_c` over the tool's contacts, f_c from
@@ -107,7 +107,7 @@ def urdf_for_mujoco(robot: RobotModel) -> str:
 
 def contact_solref(stiffness: float, damping: float, impedance: float,
                    invweight: float) -> tuple[float, float]:
-    r"""MuJoCo's direct ``solref = (-k, -b)`` of a Kelvin–Voigt contact (paper-notes §16).
+    r"""MuJoCo's direct ``solref = (-k, -b)`` of a Kelvin–Voigt contact (paper-notes §14).
 
     With constant impedance d and the normal row's regulariser
     :math:`R = \frac{1-d}{d}\hat A_0` (:math:`\hat A_0` = ``invweight``, the tool body's

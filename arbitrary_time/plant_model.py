@@ -62,7 +62,7 @@ class PlantParams(Params):
     damping: str = param("none", doc="'urdf' adds the plant URDF's <dynamics damping, friction> "
                                      "to viscous_friction and coulomb_friction",
                          choices=("none", "urdf"))
-    # --- the engine (extension; see arbitrary_time.mujoco_plant and paper-notes §MuJoCo) ---
+    # --- the engine (extension; see arbitrary_time.mujoco_plant and paper-notes §14) ---
     engine: str = param("pinocchio", doc="physics engine integrating the plant: 'pinocchio' "
                         "(ABA + our RK4) or 'mujoco' (needs pip install "
                         "\"arbitrary-time[mujoco]\")", choices=("pinocchio", "mujoco"))

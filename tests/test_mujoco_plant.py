@@ -174,7 +174,7 @@ def _press_torque(model, env, q, force):
 def test_static_press_is_an_equilibrium_at_the_mapped_penetration():
     r"""At rest δ deep under τ = G − Jᵀ(K δ) n: MuJoCo's q̈ is 0 and f_n = K δ.
 
-    MuJoCo's soft contact at rest gives f_n = k δ / R (paper-notes §16); the mapping
+    MuJoCo's soft contact at rest gives f_n = k δ / R (paper-notes §14); the mapping
     k = K (1 − d) Â0 makes that K δ, so the analytic press is MuJoCo's equilibrium.
     """
     depth = 1e-3  # [m]
