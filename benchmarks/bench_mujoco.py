@@ -22,11 +22,18 @@ observer, admittance and controller written in plain Python + numpy.
 "sinusoid"; environment joint_spring). Ratio = ours / theirs (target ≤ 1.0). Every time is the
 minimum of ``--repeats`` interleaved runs.
 
+A second table: the per-step cost of ``Simulator.run`` with the MuJoCo plant
+(``[plant] engine = "mujoco"``) against the same run with the Pinocchio plant (ratio = MuJoCo /
+Pinocchio, same process, interleaved): the paper's 2-link experiment (joint spring added at
+every RK4 stage by MuJoCo's passive callback), Panda and UR5 free (no contact) and pressing
+on MuJoCo's contact (press_slide_release while pressing, μ = 0.5: MuJoCo's collision and
+constraint solver, plus one mj_forward per step for the true τ_ext).
+
 Checks printed under the table: MuJoCo's mass matrix and bias forces against Pinocchio's at a
 random state, the numpy implementation run on a Pinocchio RK4 plant against ``Simulator.run``
 (same algorithm: should agree to ~1e-12), and the MuJoCo runs' largest |q - q_ours|.
 
-    python benchmarks/bench_mujoco.py [--repeats 5] [--duration 1]
+    python benchmarks/bench_mujoco.py [--repeats 5] [--duration 1] [--engine-only]
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ from bench_step import (  # noqa: E402
     table,
 )
 
+from arbitrary_time.config import SimulationConfig  # noqa: E402
 from arbitrary_time.simulation import Simulator, build_simulator  # noqa: E402
 
 try:
@@ -300,12 +308,64 @@ def numpy_us(sim: Simulator, plant) -> float:
     return (clock() - t0) / sim.n_steps * 1e6
 
 
+# --- the MuJoCo plant engine against the Pinocchio plant -----------------------------------
+def engine_cases(duration: float) -> list[tuple[str, SimulationConfig]]:
+    """(name, configuration with the Pinocchio plant) of each engine-cost row."""
+    from arbitrary_time.model import load_robot
+    from arbitrary_time.paper.experiments import paper_config
+    from arbitrary_time.scenarios import (
+        SURFACE_DAMPING,
+        SURFACE_STIFFNESS,
+        _tool_position,
+        scenario_config,
+    )
+
+    cases = [("twolink, paper experiment (joint spring)", paper_config(duration))]
+    for robot in ("panda", "ur5"):
+        cases.append((f"{robot}, free space", SimulationConfig(
+            robot=robot, environment="none", reference="sinusoid", duration=duration)))
+        hold = scenario_config("push", robot)  # a task-space set-point at the home posture
+        tool = _tool_position(load_robot(robot))
+        plane = {"kind": "plane", "point": (tool + [0.0, 0.0, 1e-3]).tolist(),
+                 "normal": [0.0, 0.0, 1.0], "stiffness": SURFACE_STIFFNESS,
+                 "damping": SURFACE_DAMPING}  # the tool 1 mm deep from the start: pressing
+        cases.append((f"{robot}, pressing (engine contact, mu = 0.5)", hold.replace(
+            duration=duration, environment_params=plane)))
+    return cases
+
+
+def engine_plant(config: SimulationConfig) -> SimulationConfig:
+    plant = {"engine": "mujoco"}
+    if config.environment == "contact":
+        plant["contact_friction"] = 0.5
+    return config.replace(plant=plant)
+
+
+def engine_rows(duration: float, repeats: int) -> list[tuple]:
+    """(case, nv, Pinocchio plant [us/step], MuJoCo plant [us/step], ratio) rows."""
+    rows = []
+    for name, config in engine_cases(duration):
+        sims = {"pinocchio": build_simulator(config),
+                "mujoco": build_simulator(engine_plant(config))}
+        best = interleaved_min({k: (lambda s=s: ours_us(s)) for k, s in sims.items()},
+                               repeats)
+        rows.append((name, sims["pinocchio"].model.nv, best["pinocchio"], best["mujoco"],
+                     best["mujoco"] / best["pinocchio"]))
+    return rows
+
+
+ENGINE_HEADERS = ["run (h = 1e-4 s, RK4)", "nv", "Pinocchio plant [us/step]",
+                  "MuJoCo plant [us/step]", "ratio MuJoCo / Pinocchio"]
+
+
 # -------------------------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--duration", type=float, default=1.0,
                     help="simulated seconds per run (h = 1e-4)")
+    ap.add_argument("--engine-only", action="store_true",
+                    help="only the MuJoCo plant engine against the Pinocchio plant")
     add_clock_option(ap)
     args = ap.parse_args(argv)
     set_clock(args.clock)
@@ -316,6 +376,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     print(f"# mujoco {mujoco.__version__}; {round(args.duration / 1e-4)} steps per run, "
           f"min of {args.repeats} interleaved runs; clock: {args.clock}\n")
+    if args.engine_only:
+        print(table(ENGINE_HEADERS, engine_rows(args.duration, args.repeats)))
+        print(f"\n# {load_line()}")
+        return 0
     rows, checks = [], []
     for robot, reference in ROBOTS:
         sim = build_simulator(config_for(robot, reference, args.duration))
@@ -347,6 +411,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\nchecks (max abs differences; the numpy loop's relative to max(1, |signal|)):")
     print(table(["robot", "M mj-pin", "bias mj-pin", "numpy loop on pin RK4 vs ours (all signals)",
                  "q: MuJoCo held vs ours", "q: MuJoCo stage vs ours"], checks))
+    print("\nthe MuJoCo plant engine ([plant] engine = \"mujoco\") against the Pinocchio plant:")
+    print(table(ENGINE_HEADERS, engine_rows(args.duration, args.repeats)))
     print(f"\n# {load_line()}")
     return 0
 
