@@ -72,7 +72,8 @@ def _passive(m: Any, d: Any) -> None:
 def urdf_for_mujoco(robot: RobotModel) -> str:
     """The robot's URDF with what MuJoCo must not read removed: geometry (the plant adds its
     own), <dynamics> (joint friction is set from ``[plant]``), <limit> (the plant has no joint
-    limits, as the Pinocchio plant), transmissions; locked joints welded (Pinocchio locks them at the reference it was given, 0 for the registered arms).
+    limits, as the Pinocchio plant), transmissions; locked joints welded at 0 (their neutral,
+    where Pinocchio locks them).
     """
     import xml.etree.ElementTree as ET
 
