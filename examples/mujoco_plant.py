@@ -204,7 +204,7 @@ def contact_section(pace: float, figures: Path) -> list[str]:
                 links.append(f"![{robot}: MuJoCo's contact forces](mujoco/{path.name})")
     lines += [""] + links + [""]
     lines += ["The figures are `atc-sim plot`'s *contact* figure of the MuJoCo runs (the "
-              "normal force and the friction force); the replay (`atc-sim play`) draws the "
+              "normal force and the friction force); the replay (`atc-sim replay`) draws the "
               "friction force as its own arrow beside the true and estimated contact "
               "forces."]
     return lines
