@@ -27,6 +27,7 @@ The plant has the interface of :class:`arbitrary_time.integrators.Plant` (``sing
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Callable
 
@@ -34,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .environments import EndEffectorContact, Environment
-from .exceptions import ConfigError, ModelLoadError
+from .exceptions import ConfigError, ModelLoadError, SimulationDiverged
 from .model import RobotModel
 from .plant_model import JointFriction, PlantParams
 from .signals import Signals
@@ -230,6 +231,11 @@ class MujocoPlant:
         self._f6 = np.zeros(6)
         self.signals = Signals([("f_normal", 1, True), ("f_tangent", 3, True)]) \
             if self.engine_contact else None
+        #: MuJoCo's instability warnings: it resets the state instead of failing, so a
+        #: nonzero count is turned into SimulationDiverged
+        self._bad = tuple((name, self.d.warning[int(getattr(mujoco.mjtWarning,
+                                                            f"mjWARN_BAD{name.upper()}"))])
+                          for name in ("qacc", "qvel", "qpos"))
 
     # --- construction ------------------------------------------------------------------------
     def _spec(self) -> Any:
@@ -429,6 +435,10 @@ class MujocoPlant:
                 _ACTIVE[0] = None
         else:
             self._mj.mj_step(self.m, d)
+        for name, warning in self._bad:
+            if warning.number:
+                raise SimulationDiverged(f"plant.mujoco_{name}", int(warning.lastinfo),
+                                         int(round(t / self.dt)), t, math.inf)
         self._store(q, dq)
         self._external(t_next, q, dq, tau_ext_next)
 

@@ -12,7 +12,7 @@ from arbitrary_time import load_robot
 from arbitrary_time.cli import main
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.environments import make_environment
-from arbitrary_time.exceptions import EXIT_BAD_INPUT, ConfigError
+from arbitrary_time.exceptions import EXIT_BAD_INPUT, ConfigError, SimulationDiverged
 from arbitrary_time.integrators import Plant
 from arbitrary_time.plant_model import JointFriction, PlantParams, build_plant
 from arbitrary_time.robots import ROBOTS
@@ -255,3 +255,55 @@ def test_without_mujoco_the_engine_is_refused_with_the_install_command(monkeypat
     code = main(["run", "--duration", "0.01", "--plant-param", "engine=mujoco"])
     assert code == EXIT_BAD_INPUT
     assert 'pip install "arbitrary-time[mujoco]"' in capsys.readouterr().err
+
+
+def test_mujoco_instability_is_a_divergence_not_a_reset(tmp_path, monkeypatch):
+    """MuJoCo resets the state on an acceleration above 1e10; the run must stop as diverged
+    (9e9 N m: below the simulator's own 1e10 limit on the torque, above MuJoCo's on q̈).
+    """
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
+    cfg = SimulationConfig(robot="twolink", duration=0.01, environment="torque",
+                           environment_params={"torque": [9e9]}, plant={"engine": "mujoco"})
+    with pytest.raises(SimulationDiverged, match="mujoco_qacc") as info:
+        simulate(cfg)
+    assert info.value.result is not None and info.value.result.status == "diverged"
+
+
+def test_an_mjcf_plant_takes_the_mass_scale(tmp_path):
+    model = load_robot("twolink")
+    spec = mujoco.MjSpec.from_string(urdf_for_mujoco(model))
+    spec.compile()
+    path = tmp_path / "twolink.xml"
+    path.write_text(spec.to_xml())
+    params = PlantParams(engine="mujoco", mjcf=str(path), mass_scale=(1.2, 0.7))
+    plant = MujocoPlant(model, make_environment("none", model), "rk4", H, None, params)
+    q = np.array([0.3, -0.8])
+    plant._load(q, np.zeros(2))
+    mujoco.mj_forward(plant.m, plant.d)
+    M = np.zeros((2, 2))
+    mujoco.mj_fullM(plant.m, plant.d, M)
+    scaled, _ = build_plant(model, PlantParams(mass_scale=(1.2, 0.7)))
+    M_pin = pin.crba(scaled.model, scaled.model.createData(), q)
+    np.testing.assert_allclose(M, np.triu(M_pin) + np.triu(M_pin, 1).T, atol=1e-6)
+
+
+def test_our_plane_law_on_mujocos_dynamics_agrees_with_the_pinocchio_plant():
+    """``contact = "environment"``: the Kelvin-Voigt plane as a passive force per stage."""
+    params = PlantParams(engine="mujoco", contact="environment")
+    model, ours, theirs = _pair("panda", "contact", {"kind": "plane", "offset": -2e-3},
+                                params)
+    assert not theirs.engine_contact
+    q_a, dq_a = model.home(), np.zeros(model.nv)
+    q_b, dq_b = model.home(), np.zeros(model.nv)
+    tau = pin.computeGeneralizedGravity(model.model, model.model.createData(), model.home())
+    out_a, out_b = np.zeros(model.nv), np.zeros(model.nv)
+    peak, worst = 0.0, 0.0
+    for k in range(300):  # 30 ms: pushed out of the plane from 2 mm deep
+        ours.step(k * H, q_a, dq_a, tau, 1)
+        theirs.single_step(k * H, q_b, dq_b, tau, H, (k + 1) * H, out_b)
+        ours.environment.torque((k + 1) * H, q_a, dq_a, out_a)
+        peak = max(peak, float(np.abs(out_a).max()))
+        worst = max(worst, float(np.abs(out_a - out_b).max()))
+        assert np.abs(q_a - q_b).max() < 1e-12
+    assert peak > 0.5  # in contact (2 N at 1 kN/m)
+    assert worst < 1e-9
