@@ -93,6 +93,20 @@ def test_paper_two_link_closed_loop_matches():
     assert engine["integrator"] == "RK4" and engine["timestep"] == cfg.control_period
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+def test_substeps_and_integrators_match(integrator):
+    """Two plant steps per control period; MuJoCo's Euler is semi-implicit, like ours."""
+    from arbitrary_time.paper.experiments import paper_config
+
+    cfg = paper_config(0.1).replace(plant_step=5e-5, integrator=integrator)
+    a = simulate(cfg)
+    b = simulate(cfg.replace(plant={"engine": "mujoco"}))
+    assert np.abs(a["q"] - b["q"]).max() < 1e-12
+    assert b.metadata["plant"]["engine"]["timestep"] == 5e-5
+    assert b.metadata["plant"]["engine"]["integrator"] == \
+        {"rk4": "RK4", "semi_implicit_euler": "Euler"}[integrator]
+
+
 def test_mass_scale_and_payload_reach_the_mujoco_model(panda, rng):
     params = PlantParams(engine="mujoco", mass_scale=(1.3,), payload_mass=1.5)
     plant_model, _ = build_plant(panda, params)
