@@ -203,18 +203,14 @@ class MujocoPlant:
                               "body to the MJCF", "plant.payload_mass")
         self.engine_contact = _engine_plane(environment, params)
         spec = self._spec()
-        m0 = spec.compile()
+        m0 = self._compile(spec)
         self._tool_body = ""
         if self.engine_contact:
             frame = plant_model.model.frames[environment.frame_id]  # type: ignore[attr-defined]
             joint = plant_model.model.names[frame.parentJoint]
             self._tool_body = m0.body(int(m0.joint(joint).bodyid[0])).name
             self._add_contact_geometry(spec)
-        try:
-            m = spec.compile()
-        except Exception as exc:  # mujoco raises ValueError with the compiler's message
-            raise ModelLoadError(f"MuJoCo cannot compile the plant: {exc}",
-                                 params.mjcf or "plant") from exc
+        m = self._compile(spec)
         self.m, self.d = m, mujoco.MjData(m)
         self._map_joints()
         self._set_options(integrator)
@@ -238,13 +234,20 @@ class MujocoPlant:
                           for name in ("qacc", "qvel", "qpos"))
 
     # --- construction ------------------------------------------------------------------------
+    def _compile(self, spec: Any) -> Any:
+        try:
+            return spec.compile()
+        except ValueError as exc:  # the compiler's message
+            raise ModelLoadError(f"MuJoCo cannot compile the plant: {exc}",
+                                 self.params.mjcf or "plant") from exc
+
     def _spec(self) -> Any:
         mujoco, params = self._mj, self.params
+        path = Path(params.mjcf).expanduser()
+        if params.mjcf and not path.is_file():
+            raise ConfigError(f"MJCF file {str(path)!r} not found", "plant.mjcf")
         try:
             if params.mjcf:
-                path = Path(params.mjcf).expanduser()
-                if not path.is_file():
-                    raise ConfigError(f"MJCF file {str(path)!r} not found", "plant.mjcf")
                 spec = mujoco.MjSpec.from_file(str(path))
             else:
                 spec = mujoco.MjSpec.from_string(urdf_for_mujoco(self.model))
@@ -320,7 +323,10 @@ class MujocoPlant:
         m.opt.timestep = self.dt
         m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         m.opt.gravity[:] = (0.0, 0.0, -self.model.gravity)
+        # no joint limits (as the Pinocchio plant); an MJCF's actuators stay idle (τ is the
+        # controller's, applied as qfrc_applied)
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_LIMIT
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
         if not self.engine_contact:
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
 
@@ -525,6 +531,7 @@ class MujocoPlant:
             "engine": "mujoco", "mujoco_version": self._mj.__version__,
             "source": self.params.mjcf or "the plant's URDF (compiled by MuJoCo)",
             "integrator": INTEGRATOR_NAMES[self.method.split(":")[1]], "timestep": self.dt,
+            "gravity": m.opt.gravity.tolist(),
             "joints": names, "armature": m.dof_armature[v].tolist(),
             "damping": m.dof_damping[v].tolist(),
             "frictionloss": m.dof_frictionloss[v].tolist(),

@@ -12,7 +12,12 @@ from arbitrary_time import load_robot
 from arbitrary_time.cli import main
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.environments import make_environment
-from arbitrary_time.exceptions import EXIT_BAD_INPUT, ConfigError, SimulationDiverged
+from arbitrary_time.exceptions import (
+    EXIT_BAD_INPUT,
+    ConfigError,
+    ModelLoadError,
+    SimulationDiverged,
+)
 from arbitrary_time.integrators import Plant
 from arbitrary_time.plant_model import JointFriction, PlantParams, build_plant
 from arbitrary_time.robots import ROBOTS
@@ -321,3 +326,15 @@ def test_our_plane_law_on_mujocos_dynamics_agrees_with_the_pinocchio_plant():
         assert np.abs(q_a - q_b).max() < 1e-12
     assert peak > 0.5  # in contact (2 N at 1 kN/m)
     assert worst < 1e-9
+
+
+def test_a_missing_or_broken_mjcf_is_a_clear_error(tmp_path):
+    model = load_robot("twolink")
+    env = make_environment("none", model)
+    with pytest.raises(ConfigError, match="not found"):
+        MujocoPlant(model, env, "rk4", H, None,
+                    PlantParams(engine="mujoco", mjcf=str(tmp_path / "none.xml")))
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body></mujoco>")
+    with pytest.raises(ModelLoadError, match="MuJoCo cannot"):
+        MujocoPlant(model, env, "rk4", H, None, PlantParams(engine="mujoco", mjcf=str(broken)))
