@@ -421,6 +421,12 @@ class MujocoPlant:
         dq[self._v_pin] = d.qvel[self._v_mj]
 
     # --- the plant interface -----------------------------------------------------------------
+    def reset(self) -> None:
+        """A fresh run: MuJoCo's data (warm start, warning counts) and the force signals."""
+        self._mj.mj_resetData(self.m, self.d)
+        if self.signals is not None:
+            self.signals.clear()
+
     def single_step(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, dt: float,
                     t_next: float, tau_ext_next: np.ndarray) -> None:
         """One MuJoCo step with τ held; then τ_ext at the new state into ``tau_ext_next``."""

@@ -320,8 +320,8 @@ class Simulator:
         if self.wrench is not None:
             self.wrench.reset()
         self.environment.signals.clear()
-        if getattr(self.plant, "signals", None) is not None:
-            self.plant.signals.clear()
+        if hasattr(self.plant, "reset"):  # an engine's own state (MuJoCo's data)
+            self.plant.reset()
 
     def _diverged(self, which, idx, check, names, k, t) -> SimulationDiverged:
         value = float(check[which][idx])

@@ -264,6 +264,18 @@ def test_press_slide_release_records_engine_forces():
     assert engine["contact"]["friction"] == 0.5
 
 
+def test_a_simulator_run_twice_gives_the_same_result():
+    from arbitrary_time.scenarios import scenario_config
+
+    cfg = scenario_config("press_slide_release", "twolink", 0.05)  # touches at 0.1-0.15 s
+    sim = build_simulator(cfg.replace(duration=0.2, plant={"engine": "mujoco",
+                                                           "contact_friction": 0.5}))
+    a, b = sim.run(), sim.run()
+    assert np.abs(a["f_normal"]).max() > 1.0
+    for key in ("q", "tau_ext", "f_normal", "f_tangent"):
+        np.testing.assert_array_equal(a[key], b[key])
+
+
 def test_engine_keys_need_the_mujoco_engine():
     with pytest.raises(ConfigError, match="engine=mujoco"):
         build_simulator(SimulationConfig(duration=0.01, plant={"contact_friction": 0.5}))
