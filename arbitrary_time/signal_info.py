@@ -35,7 +35,7 @@ JOINT_SIGNALS: dict[str, str] = {
 }
 CARTESIAN_SIGNALS: dict[str, str] = {
     "f_ext": "N", "contact_point": "m", "f_hat": "N", "x_tool": "m", "x_r": "m",
-    "dx_r": "m/s", "x_d": "m", "e_task": "m"}
+    "dx_r": "m/s", "x_d": "m", "e_task": "m", "f_tangent": "N"}
 WRENCH_COLUMNS = (["x", "y", "z", "mx", "my", "mz"], ["N", "N", "N", "N m", "N m", "N m"])
 """Columns of a 6-row ``f_hat`` (``orientation = true``): force, then moment about the frame."""
 DESCRIPTIONS: dict[str, str] = {
@@ -52,6 +52,8 @@ DESCRIPTIONS: dict[str, str] = {
     "f_hat": "estimated wrench at the tool (world axes)", "x_tool": "tool position",
     "x_r": "task-space reference position", "dx_r": "its velocity",
     "x_d": "desired tool position", "e_task": "task-space tracking error x_r - x(q_r)",
+    "f_normal": "engine's normal contact force [N]",
+    "f_tangent": "engine's tangential (friction) contact force (world frame)",
 }
 
 
