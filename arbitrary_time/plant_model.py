@@ -23,15 +23,19 @@ model itself, bit for bit.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
 
 from .exceptions import ConfigError, ParameterError
-from .lazy_import import pin
 from .model import RobotModel, load_robot
 from .parameters import Params, param
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:
+    from .lazy_import import pin
 
 OWNER = "plant"
 
