@@ -100,6 +100,7 @@ class SimulationConfig(Params):
             raise ParameterError("robot", self.robot, "a robot name or URDF path", "config")
         object.__setattr__(self, "torque_limit", _torque_limit(self.torque_limit))
         self._move_noise_to_sensor()
+        self._expand_preset()
         self._validate_blocks()
         self.plant_params  # noqa: B018  (validates the [plant] table)
         self.sensor_params  # noqa: B018  (validates the [sensor] table)
@@ -111,6 +112,18 @@ class SimulationConfig(Params):
         object.__setattr__(self, "sensor", sensor)
         object.__setattr__(self, "noise_q", None)
         object.__setattr__(self, "noise_dq", None)
+
+    def _expand_preset(self) -> None:
+        """``[sensor] preset`` fills in its keys (explicit ones win; drive_presets)."""
+        if "preset" not in self.sensor:
+            return
+        from .drive_presets import expand_preset
+
+        names = ("sensor", "control_period", "plant_step", "observer", "observer_params",
+                 "controller", "controller_params")
+        expanded = expand_preset({k: getattr(self, k) for k in names})
+        for key in names:
+            object.__setattr__(self, key, expanded[key])
 
     @property
     def plant_params(self) -> PlantParams:

@@ -221,3 +221,104 @@ def predefined_phi_reference(x: np.ndarray, T: float, eta: float) -> np.ndarray:
     a = np.abs(x)
     return math.pi / (eta * T) * (a ** (1.0 - 0.5 * eta) + np.minimum(a, 1e200)
                                   ** (1.0 + 0.5 * eta)) * np.sign(x)
+
+
+@njit(cache=True)
+def phi_flow_rate_into(x: np.ndarray, h: float, T: float, rho: float, cap: float,
+                       out: np.ndarray) -> None:
+    r"""The mean rate :math:`(x - x^+)/h` of the exact flow of ẋ = −Φ(x) over h (extension).
+
+    :math:`x^+ = x V^+/V` with, for u = V^ρ, the flow of paper-notes §2
+    (:math:`e^{-u^+} = \min(1, e^{-u} + h/T)`) and, with the bounded exponential (cap c > 0,
+    paper-notes §15), :math:`\dot u = -e^c/T` while u > c before it. Written where an
+    explicit step takes :math:`\Phi(x)`, it puts x exactly where the flow would be one step
+    later (the consistent discretization of Jiménez-Rodríguez et al., arXiv 2001.08318).
+    """
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    v = math.sqrt(s)
+    if not (TINY < v < 1e150):
+        for i in range(x.shape[0]):
+            out[i] = 0.0 if v <= TINY else x[i] / h  # beyond range: lands on 0
+        return
+    u = v ** rho
+    t_left = h
+    if cap > 0.0 and u > cap:
+        rate = math.exp(cap) / T  # du/dt on the capped branch
+        if u - cap >= rate * t_left:
+            u -= rate * t_left
+            t_left = 0.0
+        else:
+            t_left -= (u - cap) / rate
+            u = cap
+    if t_left > 0.0:
+        z = math.exp(-u) + t_left / T
+        u = -math.log(z) if z < 1.0 else 0.0
+    v_next = u ** (1.0 / rho) if u > 0.0 else 0.0
+    factor = (1.0 - v_next / v) / h
+    for i in range(x.shape[0]):
+        out[i] = factor * x[i]
+
+
+@njit(cache=True)
+def cap_phi(x: np.ndarray, rho: float, cap: float, out: np.ndarray) -> None:
+    r"""Bound Φ's exponential (extension, paper-notes §15): ``out`` = Φ(x) is scaled by
+    :math:`e^{c - \|x\|^\rho}` where :math:`\|x\|^\rho > c`, so that
+    :math:`\|\Phi\| = e^{c}\|x\|^{1-\rho}/(T\rho)` there.
+    """
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    u = math.sqrt(s) ** rho
+    if u > cap:
+        f = math.exp(cap - min(u, EXP_CLIP + cap))
+        for i in range(x.shape[0]):
+            out[i] *= f
+
+
+def capped_settling_time_bound(v0: float, T: float, rho: float, cap: float) -> float:
+    r"""Settling bound of ẋ = −Φ_c(x) with the exponential bounded at :math:`e^c`
+    (paper-notes §15): Lemma 1's :math:`T(1 - e^{-V_0^\rho})` while :math:`V_0^\rho \le c`,
+    else :math:`T(1 - e^{-c}) + T e^{-c}(V_0^\rho - c)` [s].
+    """
+    u0 = float(v0) ** rho
+    if cap <= 0.0 or u0 <= cap:
+        return settling_time_bound(v0, T, rho)
+    return float(T * (-math.expm1(-cap)) + T * math.exp(-cap) * (u0 - cap))
+
+
+def euler_stability_radius(h: float, T: float, rho: float) -> float:
+    r"""The largest ‖x‖ at which explicit Euler of ẋ = −Φ(x) still contracts (paper-notes §15).
+
+    One step multiplies x by 1 − h g(‖x‖), g = e^{u}/(Tρu), u = ‖x‖^ρ; it contracts while
+    h g < 2. g is smallest at u = 1 and grows beyond, so the radius solves h e^u = 2Tρu for
+    u > 1 (bisection); 0 when even g(1) = e/(Tρ) is too large.
+    """
+    if h * math.e / (T * rho) >= 2.0:
+        return 0.0
+    lo, hi = 1.0, EXP_CLIP
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if h * math.exp(mid) / (T * rho * mid) < 2.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo ** (1.0 / rho)
+
+
+def capped_phi_flow(x: np.ndarray, h: float, T: float, rho: float, cap: float) -> np.ndarray:
+    r""":func:`exact_phi_flow` of Φ with its exponential bounded at :math:`e^c` (c = 0: none).
+
+    With u = ‖x‖^ρ above c, u falls at the constant rate e^c/T until it reaches c (or h
+    runs out); from there :func:`exact_phi_flow` takes the rest of h (paper-notes §15).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    v = float(np.linalg.norm(x))
+    if cap <= 0.0 or v < TINY or v ** rho <= cap:
+        return exact_phi_flow(x, h, T, rho)
+    u, rate = v ** rho, math.exp(cap) / T
+    if u - cap >= rate * h:
+        return x * ((u - rate * h) ** (1.0 / rho) / v)
+    at_cap = x * (cap ** (1.0 / rho) / v)
+    return exact_phi_flow(at_cap, h - (u - cap) / rate, T, rho)

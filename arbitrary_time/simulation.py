@@ -165,6 +165,16 @@ class Simulator:
         self._check_recording_size()
         self.plant = Plant(self.plant_model, environment, integrator, self.h / self.n_sub,
                            friction)
+        if not self.sensor_params.is_ideal():
+            from .sampling_check import check_observer_sensing
+
+            check_observer_sensing(observer, self.sensor_params, model, self.q0, self.h,
+                                   self._drive_period)
+
+    @property
+    def _drive_period(self) -> float:
+        """The sensor's sample period: the plant step with ``drive_rate``, else h."""
+        return self.h / self.n_sub if self.sensor_params.drive_rate else self.h
 
     @property
     def n_records(self) -> int:
@@ -200,12 +210,16 @@ class Simulator:
         sensed = not self.sensor_params.is_ideal()
         if sensed:
             q_meas, dq_meas = sim["q_meas"], sim["dq_meas"]
-            sensor = Sensor(self.sensor_params, model, h, self.seed, q_meas, dq_meas)
+            sensor = Sensor(self.sensor_params, model, h, self.seed, q_meas, dq_meas,
+                            self._drive_period)
         else:
             q_meas, dq_meas = q, dq
         delayed = ActuationDelay(self.sensor_params.actuation_delay, model.nv) \
             if self.sensor_params.actuation_delay else None
         tau_plant = tau
+        drive = sensed and self.sensor_params.drive_rate
+        quantum = self.sensor_params.torque_quantum
+        tau_held = np.zeros(model.nv)  # the quantized torque the plant receives
         limit = self.torque_limit
         saturation_flag = obs.saturated
         oracle = obs.reads_true_torque
@@ -282,7 +296,15 @@ class Simulator:
                     rec += 1
                 if delayed is not None:
                     tau_plant = delayed.push(tau)
-                if n_sub == 1:
+                if quantum:  # the drive's torque resolution (of the command it received)
+                    np.multiply(np.round((tau if delayed is None else tau_plant) / quantum),
+                                quantum, out=tau_held)
+                    tau_plant = tau_held
+                if drive:  # the drive samples its encoder at every plant step
+                    for i in range(n_sub):
+                        plant_single(t + i * dt, q, dq, tau_plant, dt, (k + 1) * h, tau_ext)
+                        sensor.sample(q, dq)
+                elif n_sub == 1:
                     plant_single(t, q, dq, tau_plant, dt, (k + 1) * h, tau_ext)
                 else:
                     plant.step(t, q, dq, tau_plant, n_sub, (k + 1) * h, tau_ext)

@@ -7,6 +7,11 @@ r"""The paper's arbitrary-time sliding-mode tracking controller (Eq. 15, paper-n
 
 with :math:`e_1 = q - q_r`, :math:`e_2 = \dot q - \dot q_r`, the per-joint
 singularity-avoiding :math:`\Phi_{e1}` and :math:`d\Phi_{e1}/dt = \Phi_{e1}'(e_1)\,e_2`.
+
+Extension for sampled loops (off by default, paper-notes §15): ``phi_step = "exact"`` puts
+:math:`(s_{ec} - s_{ec}^+)/h` in place of :math:`\Phi_{e2}(s_{ec})`, where :math:`s_{ec}^+` is
+the exact flow of :math:`\dot s = -\Phi_{e2}(s)` one period later: the torque held over the
+period drives the surface to where the continuous law would have put it.
 """
 
 from __future__ import annotations
@@ -16,7 +21,9 @@ from numba import njit
 
 from ..functions import (
     phi_e1_into,
+    exact_phi_flow,
     phi_e1_reference,
+    phi_flow_rate_into,
     phi_into,
     phi_reference,
     settling_time_bound,
@@ -39,8 +46,8 @@ from .base import (
 
 LAYOUT = BASE_LAYOUT + ("s_ec", "phi_e1", "phi_e1_slope", "phi_e2_s_ec", "band", "k1", "k2")
 S_EC, PHI_E1, PHI_E1_SLOPE, PHI_E2_S_EC, BAND, K1, K2 = range(len(BASE_LAYOUT), 11)
-CONSTANTS = ("T_ec1", "rho_ec1", "T_ec2", "rho_ec2")
-T_EC1, RHO_EC1, T_EC2, RHO_EC2 = range(4)
+CONSTANTS = ("T_ec1", "rho_ec1", "T_ec2", "rho_ec2", "h", "exact_flow")
+T_EC1, RHO_EC1, T_EC2, RHO_EC2, H, EXACT_FLOW = range(6)
 
 
 @njit(cache=True)
@@ -54,7 +61,10 @@ def _at_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given
                 view(data, b, K2), phi_e1, slope)
     for i in range(e1.shape[0]):
         s_ec[i] = e2[i] + phi_e1[i]
-    phi_into(s_ec, c[T_EC2], c[RHO_EC2], phi_e2_s_ec)
+    if c[EXACT_FLOW] != 0.0:
+        phi_flow_rate_into(s_ec, c[H], c[T_EC2], c[RHO_EC2], 0.0, phi_e2_s_ec)
+    else:
+        phi_into(s_ec, c[T_EC2], c[RHO_EC2], phi_e2_s_ec)
     for i in range(e1.shape[0]):
         acc[i] = ddq_r[i] - slope[i] * e2[i] - phi_e2_s_ec[i]
     inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
@@ -70,6 +80,10 @@ class ArbitraryTimeSMCParams(Params):
     rho_ec2: float = param(1 / 3, "open01", "", "exponent of Phi_e2")
     band: float = param(1e-3, "positive", "rad", "singularity band phi_i of Phi_e1")
     variant: str = param("paper", doc="polynomial-branch coefficients", choices=("paper", "c1"))
+    phi_step: str = param("euler", doc="EXTENSION beyond the paper: 'exact' drives s_ec to "
+                                       "the exact flow of Phi_e2 one period later instead of "
+                                       "the continuous-time Phi_e2(s_ec)",
+                          choices=("euler", "exact"))
 
 
 class ArbitraryTimeSMC(Controller):
@@ -101,6 +115,9 @@ class ArbitraryTimeSMC(Controller):
         self.signals["k1"][:] = k1
         self.signals["k2"][:] = k2
 
+    def derived_constants(self):
+        return {"h": self.h, "exact_flow": float(self.params.phi_step == "exact")}
+
     def signal_spec(self):
         n = self.nv
         return [("s_ec", n, True, "scratch"), ("phi_e1", n, False, "scratch"),
@@ -115,7 +132,8 @@ class ArbitraryTimeSMC(Controller):
         phi_e1, slope = phi_e1_reference(e1, prm.T_ec1, prm.rho_ec1, s["band"], s["k1"],
                                          s["k2"])
         s_ec = e2 + phi_e1                                         # s_ec = e2 + Phi_e1(e1)
-        phi_e2 = phi_reference(s_ec, prm.T_ec2, prm.rho_ec2)
+        phi_e2 = phi_reference(s_ec, prm.T_ec2, prm.rho_ec2) if prm.phi_step == "euler" else \
+            (s_ec - exact_phi_flow(s_ec, self.h, prm.T_ec2, prm.rho_ec2)) / self.h  # §15
         # (15) tau = C q' + G - v_F + M (q_r'' - dPhi_e1/dt - Phi_e2(s_ec)),
         #      dPhi_e1/dt = Phi_e1'(e1) e2 per joint
         acc = ddq_r - slope * e2 - phi_e2

@@ -16,7 +16,10 @@ is advanced by implicit instead of explicit Euler: αo lands on δo = 0 when one
 reaches it, which removes the numerical chatter of αo that grows with ro (paper-notes §8).
 With ``implicit_injection`` (off by default) the sign term of Eq. (8) is advanced the same
 way: v_F lands on τ_raw when one step of h αo reaches it, which removes the estimate's discrete
-chatter of about αo h per joint (paper-notes §13).
+chatter of about αo h per joint (paper-notes §13). For sampled loops (extensions, off by
+default, paper-notes §15): ``phi_step = "exact"`` replaces the explicit steps of Φ1 and Φ2 by
+their exact flows over h (consistent discretization), and ``phi_cap`` c > 0 bounds the
+exponential of Φ1, Φ2 at e^c.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..functions import phi_into, phi_reference
+from ..functions import cap_phi, capped_phi_flow, phi_flow_rate_into, phi_into, phi_reference
 from ..layout import pack_constants, view
 from ..parameters import Params, param
 from .base import Observer
@@ -41,11 +44,23 @@ LAYOUT = ("p", "w", "w_prev", "tau_raw", "xi", "tau_ext_hat", "s_o", "e_vir", "a
 #: the rate source's own constants follow them in the same vector
 CONSTANTS = ("T_o1", "rho_o1", "T_o2", "rho_o2", "beta_od", "a_o", "delta_od", "gamma_o",
              "eps_o", "differentiator_gain", "h", "source_mode", "filter_gain",
-             "freeze_on_saturation", "implicit_gain_update", "implicit_injection")
+             "freeze_on_saturation", "implicit_gain_update", "implicit_injection",
+             "exact_flow", "phi_cap")
 (T_O1, RHO_O1, T_O2, RHO_O2, BETA_OD, A_O, DELTA_OD, GAMMA_O, EPS_O, DIFFERENTIATOR_GAIN, H,
  SOURCE_MODE, FILTER_GAIN, FREEZE_ON_SATURATION, IMPLICIT_GAIN_UPDATE,
- IMPLICIT_INJECTION) = range(16)
+ IMPLICIT_INJECTION, EXACT_FLOW, PHI_CAP) = range(18)
 N_CONSTANTS = len(CONSTANTS)
+
+
+@njit(cache=True)
+def _phi_term(x, h, T, rho, exact, cap, out):
+    """Φ(x) of the explicit step, or the mean rate of its exact flow over h (extensions)."""
+    if exact:
+        phi_flow_rate_into(x, h, T, rho, cap, out)
+    else:
+        phi_into(x, T, rho, out)
+        if cap > 0.0:
+            cap_phi(x, rho, cap, out)
 
 
 @njit(cache=True)
@@ -64,13 +79,14 @@ def _observer_step(M, C, G, dq, tau_prev, tau_ext, data, b, src, c):
     source_residual(int(c[SOURCE_MODE]), p, w, w_prev, tau_prev, tau_ext, src, sc, h,
                     c[DIFFERENTIATOR_GAIN], tau_raw)
     # Eq. (7), explicit Euler over the period that ended: xi_k = xi_{k-1} + h xi_dot_{k-1}.
-    phi_into(e_vir, c[T_O1], c[RHO_O1], phi1_e_vir)
+    exact, cap = c[EXACT_FLOW] != 0.0, c[PHI_CAP]
+    _phi_term(e_vir, h, c[T_O1], c[RHO_O1], exact, cap, phi1_e_vir)
     for i in range(n):
         xi[i] += h * (w_prev[i] + tau_prev[i] - phi1_e_vir[i] + v_f[i])
         e_vir[i] = xi[i] - p[i]
         s_o[i] = v_f[i] - tau_raw[i]
     # Eq. (8) injection and Eq. (14) low-pass (exact zero-order-hold update).
-    phi_into(s_o, c[T_O2], c[RHO_O2], phi2_s_o)
+    _phi_term(s_o, h, c[T_O2], c[RHO_O2], exact, cap, phi2_s_o)
     per_joint = alpha.shape[0] > 1
     implicit = c[IMPLICIT_INJECTION] != 0.0
     norm2 = 0.0
@@ -142,6 +158,13 @@ class ArbitraryTimeParams(Params):
                                                 "h alpha_o reaches it instead of stepping "
                                                 "past it (no discrete chatter of the "
                                                 "estimate)")
+    phi_step: str = param("euler", doc="EXTENSION beyond the paper: 'exact' advances the Phi_1 "
+                                       "and Phi_2 terms by their exact flow over h "
+                                       "(consistent discretization) instead of explicit Euler",
+                          choices=("euler", "exact"))
+    phi_cap: float = param(0.0, "nonneg", "", "EXTENSION beyond the paper: bound the "
+                                              "exponential of Phi_1, Phi_2 at exp(phi_cap) "
+                                              "(0 = the paper's unbounded Phi)")
 
 
 class ArbitraryTimeObserver(Observer):
@@ -161,7 +184,8 @@ class ArbitraryTimeObserver(Observer):
         self._bounds = self.signals.bounds(LAYOUT)
         self._consts = np.concatenate([
             pack_constants(CONSTANTS, prm, h=self.h, source_mode=self.source.mode,
-                           filter_gain=-math.expm1(-self.h / prm.iota_o)), self.source.consts])
+                           filter_gain=-math.expm1(-self.h / prm.iota_o),
+                           exact_flow=float(prm.phi_step == "exact")), self.source.consts])
 
     @classmethod
     def designed_bounds(cls, params, result):
@@ -192,6 +216,17 @@ class ArbitraryTimeObserver(Observer):
         _observer_step(M, C, G, dq, tau_prev, tau_ext if tau_ext is not None else tau_prev,
                        self.signals.data, self._bounds, self.source.state, self._consts)
 
+    def _reference_phi(self, x, T, rho):
+        """Φ(x), bounded at e^cap, or (x − exact_phi_flow(x, h))/h (paper-notes §15)."""
+        prm = self.params
+        if prm.phi_step == "exact":
+            return (x - capped_phi_flow(x, self.h, T, rho, prm.phi_cap)) / self.h
+        value = phi_reference(x, T, rho)
+        u = float(np.linalg.norm(x)) ** rho
+        if prm.phi_cap > 0 and u > prm.phi_cap:
+            value = value * math.exp(prm.phi_cap - u)
+        return value
+
     def reference_step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
         """:meth:`step` in plain numpy, equation by equation (the compiled step's twin)."""
         s, prm, h = self.signals, self.params, self.h
@@ -201,12 +236,12 @@ class ArbitraryTimeObserver(Observer):
                                                          tau_ext)                      # (5)
         v_f, alpha = s["tau_ext_hat"], s["alpha_o"]
         # (7) xi' = C^T q' - G + tau - Phi_1(e_vir) + v_F, explicit Euler over the last period
-        s["phi1_e_vir"][:] = phi_reference(s["e_vir"], prm.T_o1, prm.rho_o1)
+        s["phi1_e_vir"][:] = self._reference_phi(s["e_vir"], prm.T_o1, prm.rho_o1)
         s["xi"][:] = s["xi"] + h * (w_prev + tau_prev - s["phi1_e_vir"] + v_f)
         s["e_vir"][:] = s["xi"] - p                        # e_vir = xi - x2 (after Eq. 6)
         s["s_o"][:] = v_f - s["tau_raw"]             # s_o = e_vir' + Phi_1 = v_F - tau_raw (Thm 1)
         # (8) v_F' = -alpha_o sign(s_o) - Phi_2(s_o)
-        s["phi2_s_o"][:] = phi_reference(s["s_o"], prm.T_o2, prm.rho_o2)
+        s["phi2_s_o"][:] = self._reference_phi(s["s_o"], prm.T_o2, prm.rho_o2)
         u = -alpha * np.sign(s["s_o"]) - s["phi2_s_o"]
         if prm.implicit_injection:  # implicit Euler: sign(s_o) in Sgn(s_o(k+1)), s_o(k+1|k) = z
             z = s["s_o"] - h * s["phi2_s_o"]
