@@ -376,6 +376,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
                     value = list(default) if isinstance(default, tuple) else default
                     unit = f" [{unit}]" if unit else ""
                     print(f"      {key} = {value!r}{unit}  {doc}")
+    if args.params:
+        from .drive_presets import describe_presets
+
+        print("drive presets ([sensor] preset = NAME, --sensor-param preset=NAME; explicit "
+              "keys win):")
+        print("\n".join(describe_presets()))
     print("scenarios (--scenario, on --robot):")
     for name, text in DESCRIPTIONS.items():
         print(f"  {name:20s} {text}")

@@ -30,33 +30,46 @@ class DrivePreset:
 
 
 _ENCODER = "assumed: 20-bit absolute joint encoders (2^20 counts/rev), typical of cobot joints"
-_DRIVE_RATE = ("assumed: the drive samples its encoder and differences velocity at 10 kHz "
-               "(the plant step), above the 1 kHz command rate")
-_FILTER = ("assumed: first-order velocity low-pass at 100 Hz in the drive (no vendor publishes "
-           "its filter)")
+_VELOCITY = ("assumed: the velocity is the encoder difference over the control period (the "
+             "mean of the drive's own faster differences); measured best of the chains in "
+             "docs/results/real_arm.md (a 100 Hz low-pass at 10 kHz lags 1.6 ms and doubles the "
+             "force error)")
 _TORQUE = ("assumed: 16-bit torque command over +-87 N m (87 N m: Franka's joint 1-4 torque "
            "limit, Franka Research 3 datasheet) = 2.7e-3 N m per step")
-_OBSERVER = ("measured best of the ablation in docs/results/real_arm.md: Levant filtering "
-             "differentiator for p-dot, implicit steps of Eqs. (8) and (10), exact flow of Phi_2")
-_CONTROLLER = "measured best of the ablation in docs/results/real_arm.md: exact flow of Phi_e2"
+_OBSERVER = ("measured in docs/results/real_arm.md: the Levant filtering differentiator for "
+             "p-dot (the default backward difference is refused), implicit steps of Eqs. (8) "
+             "and (10) (the s_ec lateness at 1 kHz), sigma aligned to the half-period age of "
+             "the differenced velocity, exact flow of Phi_1, Phi_2; levant_bound 500: the "
+             "smallest of 300, 500, 1000 that keeps the 2-link's contact switches within "
+             "their 20 ms windows (lower L, less noise)")
+_CONTROLLER = ("measured in docs/results/real_arm.md: exact flow of Phi_e2, and the estimate "
+               "extrapolated one period ahead (zoh_lead = h: half a period of estimate age, "
+               "half of zero-order hold), which removes the s_ec offset of the sampled loop")
 
-_DRIVE_SENSOR = {"encoder_counts": 1 << 20, "velocity": "lowpass", "velocity_cutoff": 100.0,
-                 "drive_rate": True, "delay": 0, "actuation_delay": 0,
-                 "torque_quantum": 174.0 / 65536}
-_DRIVE_OBSERVER = {"rate_source": "levant_filtering", "implicit_injection": True,
-                   "implicit_gain_update": True, "phi_step": "exact"}
-_DRIVE_CONTROLLER = {"phi_step": "exact"}
+_DRIVE_SENSOR = {"encoder_counts": 1 << 20, "velocity": "difference", "delay": 0,
+                 "actuation_delay": 0, "torque_quantum": 174.0 / 65536}
+
+
+def _drive_observer(h: float) -> dict[str, Any]:
+    return {"rate_source": "levant_filtering", "levant_bound": 500.0,
+            "implicit_injection": True, "implicit_gain_update": True, "residual_delay": h / 2,
+            "phi_step": "exact"}
+
+
+
+
+def _drive_controller(h: float) -> dict[str, Any]:
+    return {"phi_step": "exact", "zoh_lead": h}
 
 PRESETS: dict[str, DrivePreset] = {
     "ideal": DrivePreset("the paper's world: exact q and q-dot, h = 1e-4 s (nothing changed)"),
     "drive_1khz": DrivePreset(
         "torque control at 1 kHz (Franka FCI, KUKA FRI) from a 20-bit encoder",
         control_period=1e-3, plant_step=1e-4, sensor=_DRIVE_SENSOR,
-        observer_params=_DRIVE_OBSERVER, controller_params=_DRIVE_CONTROLLER,
+        observer_params=_drive_observer(1e-3), controller_params=_drive_controller(1e-3),
         sources={"control_period": "Franka FCI: real-time commands at 1 kHz (libfranka "
                                    "documentation, frankaemika.github.io/docs)",
-                 "encoder_counts": _ENCODER, "drive_rate": _DRIVE_RATE,
-                 "velocity": _FILTER, "velocity_cutoff": _FILTER,
+                 "encoder_counts": _ENCODER, "velocity": _VELOCITY,
                  "delay": "assumed: the state of the current packet (0 periods)",
                  "actuation_delay": "assumed: applied in the period it is sent (0 periods; "
                                     "the zero-order hold is the only lag)",
@@ -65,11 +78,10 @@ PRESETS: dict[str, DrivePreset] = {
     "drive_500hz": DrivePreset(
         "torque control at 500 Hz (UR e-Series RTDE) from a 20-bit encoder",
         control_period=2e-3, plant_step=1e-4, sensor=_DRIVE_SENSOR,
-        observer_params=_DRIVE_OBSERVER, controller_params=_DRIVE_CONTROLLER,
+        observer_params=_drive_observer(2e-3), controller_params=_drive_controller(2e-3),
         sources={"control_period": "UR RTDE: up to 500 Hz on e-Series controllers (Universal "
                                    "Robots RTDE guide, docs.universal-robots.com)",
-                 "encoder_counts": _ENCODER, "drive_rate": _DRIVE_RATE,
-                 "velocity": _FILTER, "velocity_cutoff": _FILTER,
+                 "encoder_counts": _ENCODER, "velocity": _VELOCITY,
                  "delay": "assumed: 0 periods", "actuation_delay": "assumed: 0 periods",
                  "torque_quantum": _TORQUE, "observer_params": _OBSERVER,
                  "controller_params": _CONTROLLER}),

@@ -72,8 +72,9 @@ class VelocityChain:
         self._q_prev = np.zeros(nv)
         self._a = -math.expm1(-2.0 * math.pi * cutoff * self.h) if kind == "lowpass" else 0.0
         n = LEVANT_ORDER + LEVANT_FILTERING
-        self._kappa, self._expo = levant_gains(n, levant_bound) if kind == "levant" \
-            else (np.zeros(n + 1), np.zeros(n + 1))
+        gains: tuple[np.ndarray, np.ndarray] = levant_gains(n, levant_bound) \
+            if kind == "levant" else (np.zeros(n + 1), np.zeros(n + 1))
+        self._kappa, self._expo = gains
         self._x = np.zeros((nv, n + 1))
         self._alpha, self._beta = alpha_beta_gains(accel_std, noise_std, self.h)
         self._started = False

@@ -11,7 +11,11 @@ singularity-avoiding :math:`\Phi_{e1}` and :math:`d\Phi_{e1}/dt = \Phi_{e1}'(e_1
 Extension for sampled loops (off by default, paper-notes §15): ``phi_step = "exact"`` puts
 :math:`(s_{ec} - s_{ec}^+)/h` in place of :math:`\Phi_{e2}(s_{ec})`, where :math:`s_{ec}^+` is
 the exact flow of :math:`\dot s = -\Phi_{e2}(s)` one period later: the torque held over the
-period drives the surface to where the continuous law would have put it.
+period drives the surface to where the continuous law would have put it. With
+``zoh_lead`` λ > 0 the law compensates :math:`\hat\tau_{ext} + (\lambda/h)(\hat\tau_{ext,k}
+- \hat\tau_{ext,k-1})` instead of :math:`\hat\tau_{ext}`: the external torque predicted λ
+seconds ahead, the mean of what acts over the held period (λ = h/2 for an estimate of
+τext(t_k), h for one of τext(t_k − h/2)).
 """
 
 from __future__ import annotations
@@ -20,8 +24,8 @@ import numpy as np
 from numba import njit
 
 from ..functions import (
-    phi_e1_into,
     exact_phi_flow,
+    phi_e1_into,
     phi_e1_reference,
     phi_flow_rate_into,
     phi_into,
@@ -44,10 +48,12 @@ from .base import (
     tracking_errors,
 )
 
-LAYOUT = BASE_LAYOUT + ("s_ec", "phi_e1", "phi_e1_slope", "phi_e2_s_ec", "band", "k1", "k2")
-S_EC, PHI_E1, PHI_E1_SLOPE, PHI_E2_S_EC, BAND, K1, K2 = range(len(BASE_LAYOUT), 11)
-CONSTANTS = ("T_ec1", "rho_ec1", "T_ec2", "rho_ec2", "h", "exact_flow")
-T_EC1, RHO_EC1, T_EC2, RHO_EC2, H, EXACT_FLOW = range(6)
+LAYOUT = BASE_LAYOUT + ("s_ec", "phi_e1", "phi_e1_slope", "phi_e2_s_ec", "band", "k1", "k2",
+                        "tau_ext_prev", "tau_ext_pred")
+S_EC, PHI_E1, PHI_E1_SLOPE, PHI_E2_S_EC, BAND, K1, K2, TAU_EXT_PREV, TAU_EXT_PRED = \
+    range(len(BASE_LAYOUT), 13)
+CONSTANTS = ("T_ec1", "rho_ec1", "T_ec2", "rho_ec2", "h", "exact_flow", "zoh_lead")
+T_EC1, RHO_EC1, T_EC2, RHO_EC2, H, EXACT_FLOW, ZOH_LEAD = range(7)
 
 
 @njit(cache=True)
@@ -67,7 +73,15 @@ def _at_step(q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G, data, b, c, e1_given
         phi_into(s_ec, c[T_EC2], c[RHO_EC2], phi_e2_s_ec)
     for i in range(e1.shape[0]):
         acc[i] = ddq_r[i] - slope[i] * e2[i] - phi_e2_s_ec[i]
-    inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
+    if c[ZOH_LEAD] > 0.0:  # extension: the estimate predicted over the held period
+        prev, pred = view(data, b, TAU_EXT_PREV), view(data, b, TAU_EXT_PRED)
+        gain = c[ZOH_LEAD] / c[H]
+        for i in range(e1.shape[0]):
+            pred[i] = tau_ext_hat[i] + gain * (tau_ext_hat[i] - prev[i])
+            prev[i] = tau_ext_hat[i]
+        inverse_dynamics_law(M, C, G, dq, acc, pred, tau)
+    else:
+        inverse_dynamics_law(M, C, G, dq, acc, tau_ext_hat, tau)
 
 
 class ArbitraryTimeSMCParams(Params):
@@ -84,6 +98,9 @@ class ArbitraryTimeSMCParams(Params):
                                        "the exact flow of Phi_e2 one period later instead of "
                                        "the continuous-time Phi_e2(s_ec)",
                           choices=("euler", "exact"))
+    zoh_lead: float = param(0.0, "nonneg", "s", "EXTENSION beyond the paper: compensate the "
+                                                "estimate extrapolated this far ahead (h/2: "
+                                                "the mean over the zero-order hold)")
 
 
 class ArbitraryTimeSMC(Controller):
@@ -116,14 +133,16 @@ class ArbitraryTimeSMC(Controller):
         self.signals["k2"][:] = k2
 
     def derived_constants(self):
-        return {"h": self.h, "exact_flow": float(self.params.phi_step == "exact")}
+        return {"h": self.h, "exact_flow": float(self.params.phi_step == "exact"),
+                "zoh_lead": self.params.zoh_lead}
 
     def signal_spec(self):
         n = self.nv
         return [("s_ec", n, True, "scratch"), ("phi_e1", n, False, "scratch"),
                 ("phi_e1_slope", n, False, "scratch"), ("phi_e2_s_ec", n, False, "scratch"),
                 ("band", n, False, "constant"), ("k1", n, False, "constant"),
-                ("k2", n, False, "constant")]
+                ("k2", n, False, "constant"), ("tau_ext_prev", n, False),
+                ("tau_ext_pred", n, False, "scratch")]
 
     def reference_step(self, q, dq, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G) -> None:
         """Eq. (15) in numpy (paper-notes §9)."""
@@ -137,6 +156,11 @@ class ArbitraryTimeSMC(Controller):
         # (15) tau = C q' + G - v_F + M (q_r'' - dPhi_e1/dt - Phi_e2(s_ec)),
         #      dPhi_e1/dt = Phi_e1'(e1) e2 per joint
         acc = ddq_r - slope * e2 - phi_e2
+        if prm.zoh_lead > 0:  # extension: tau_ext_hat extrapolated zoh_lead ahead (§15)
+            pred = tau_ext_hat + prm.zoh_lead / self.h * (tau_ext_hat - s["tau_ext_prev"])
+            s["tau_ext_prev"][:] = tau_ext_hat
+            s["tau_ext_pred"][:] = pred
+            tau_ext_hat = pred
         tau = reference_torque(M, C, G, dq, acc, tau_ext_hat)
         for name, value in (("e1", e1), ("e2", e2), ("s_ec", s_ec), ("phi_e1", phi_e1),
                             ("phi_e1_slope", slope), ("phi_e2_s_ec", phi_e2), ("acc", acc),

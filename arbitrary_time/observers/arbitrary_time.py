@@ -158,6 +158,10 @@ class ArbitraryTimeParams(Params):
                                                 "h alpha_o reaches it instead of stepping "
                                                 "past it (no discrete chatter of the "
                                                 "estimate)")
+    residual_delay: float = param(0.0, "nonneg", "s", "EXTENSION beyond the paper: age of the "
+                                                      "measured velocity (the velocity chain's "
+                                                      "delay); the levant sources' sigma ends "
+                                                      "its integral that much earlier")
     phi_step: str = param("euler", doc="EXTENSION beyond the paper: 'exact' advances the Phi_1 "
                                        "and Phi_2 terms by their exact flow over h "
                                        "(consistent discretization) instead of explicit Euler",

@@ -138,18 +138,21 @@ def levant_update(x, f, kappa, expo, nf, h) -> None:
 
 @njit(cache=True)
 def _levant_residual(p, w, w_prev, tau_prev, state, sc, h, out) -> None:
-    """τ_raw from the order-n differentiator on p (sc[0] = 0) or on σ (sc[0] = 1)."""
+    """τ_raw from the order-n differentiator on p (sc[0] = 0) or on σ (sc[0] = 1), σ aligned
+    to a measured state ``sc[5 + 2n]`` seconds old (0: the paper's).
+    """
     nv = p.shape[0]
     on_sigma = sc[0] == 1.0
     n, nf = int(sc[1]), int(sc[2])
     kappa, expo = sc[3:4 + n], sc[4 + n:5 + 2 * n]
+    lag = sc[5 + 2 * n]
     width = n + 1
     integral = state[nv * width:nv * (width + 1)]
     for i in range(nv):
         x = state[i * width:(i + 1) * width]
         if on_sigma:
             integral[i] += h * (w_prev[i] + tau_prev[i])
-            f = p[i] - integral[i]
+            f = p[i] - integral[i] + lag * (w[i] + tau_prev[i])
             out[i] = x[nf + 1]
         else:
             f = p[i]
@@ -292,7 +295,10 @@ class LevantSource(MomentumRateSource):
     :math:`|\tau_{ext}^{(n)}|`, the part of :math:`p^{(n+1)}` the model does not explain. With
     samples of noise ε and step h its i-th output errs by
     :math:`O(L^{i/(n+1)}\varepsilon^{(n+1-i)/(n+1)})` and :math:`O(L h^{n+1-i})`.
-    Discrete form: :func:`levant_update` (Taylor terms, Livne and Levant 2014). ṗ ≈ z_1 is
+    Discrete form: :func:`levant_update` (Taylor terms, Livne and Levant 2014). Extension
+    (``residual_delay`` d > 0, paper-notes §14): when the measured velocity is d seconds old
+    (a differenced or filtered q̇), σ = p − ∫(w + τ) dt + d (w_k + τ_{k−1}) ends its integral
+    at t − d too, so that σ̇ = τ_ext(t − d) without the bias d (ṗ)' of a misaligned σ. ṗ ≈ z_1 is
     read at t_k before the update with p_k, so τ_raw = z_1 − w_k − τ_{k−1}; on
     σ = p − ∫(w + τ) dt (σ̇ = τ_ext), τ_raw = z_1.
     """
@@ -318,7 +324,8 @@ class LevantSource(MomentumRateSource):
         kappa, expo = levant_gains(n, self.gain)
         self.order, self.filtering_order = n, nf
         self.consts = np.concatenate(
-            [[1.0 if params.differentiator_input == "sigma" else 0.0, n, nf], kappa, expo])
+            [[1.0 if params.differentiator_input == "sigma" else 0.0, n, nf], kappa, expo,
+             [params.residual_delay]])
         self.state = np.zeros(nv * (n + 2))
 
     def reset(self, p: np.ndarray) -> None:
@@ -333,7 +340,8 @@ class LevantSource(MomentumRateSource):
         integral = self.state[nv * (n + 1):]
         if self.consts[0] == 1.0:
             integral[:] = integral + h * (w_prev + tau_prev)   # sigma = p - int (w + tau) dt
-            f = p - integral
+            # extension (paper-notes §14): p measured d s ago, the integral taken to t - d
+            f = p - integral + self.consts[-1] * (w + tau_prev)
             tau_raw = x[:, nf + 1].copy()                       # z_1 ~ sigma' = tau_ext
         else:
             f = p

@@ -1,0 +1,275 @@
+"""Writes docs/results/real_arm.md: the real-arm loop measured (issue #24, extensions).
+
+Sections: the velocity chain per preset (noise of q-dot and p-dot, group delay), the
+discretization ablation at 1 kHz, and the done-when runs (2-link paper experiment and Panda
+under ``drive_1khz`` / ``drive_500hz``, press-slide-release). e1 and s_ec are judged on the
+plant's TRUE state (q, q-dot against q_r, q-dot_r), the controller's view beside; the force
+error is the estimate against the true tau_ext, the band it stays in after T_o2 given in N m
+and as the equivalent force at the tool [N]. Run (a few minutes on one core):
+``python examples/real_arm_results.py [--only chain,ablation,done]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arbitrary_time import SimulationDiverged, load_config_file, simulate
+from arbitrary_time.drive_presets import expand_preset
+from arbitrary_time.functions import phi_e1, settling_time_bound
+from arbitrary_time.metrics import settling_time, switch_mask
+from arbitrary_time.model import load_robot
+from arbitrary_time.scenarios import scenario_config
+from arbitrary_time.sensors import Sensor, SensorParams
+from arbitrary_time.wrench import frame_jacobian, wrench_from_torque
+
+HERE = Path(__file__).resolve().parent
+PAGE = HERE.parent / "docs" / "results" / "real_arm.md"
+PAPER = load_config_file(HERE / "paper_setting.toml")
+PANDA = PAPER.replace(robot="panda", reference="sinusoid", q0=(),
+                      environment_params={"sign": "restoring"})
+BAND_E1, BAND_S, BAND_F = 1e-3, 1e-3, 1e-2
+
+
+# --- judging on the true state ---------------------------------------------------------
+def true_errors(result) -> tuple[np.ndarray, np.ndarray]:
+    """‖e1‖ and ‖s_ec‖ of the plant's true state against the reshaped reference."""
+    ctrl = result.metadata["controller"]["params"]
+    e1 = result["q"] - result["q_r"]
+    e2 = result["dq"] - result["dq_r"]
+    s = np.empty_like(e1)
+    for k in range(len(e1)):
+        s[k] = e2[k] + phi_e1(e1[k], ctrl["T_ec1"], ctrl["rho_ec1"], ctrl["band"],
+                              ctrl["variant"])[0]
+    return np.linalg.norm(e1, axis=1), np.linalg.norm(s, axis=1)
+
+
+def tool_force(model, q: np.ndarray, dtau: np.ndarray) -> float:
+    """‖(J^T)^+ Δτ‖ [N] at the default end-effector frame (damped pseudo-inverse)."""
+    data = model.model.createData()
+    fid = model.frame_id(model.default_ee_frame())
+    J = frame_jacobian(model, data, q, fid, 3)
+    return float(np.linalg.norm(wrench_from_torque(J, dtau)))
+
+
+def judge(result, model) -> dict:
+    """Settling of the true e1 and s_ec, and the force band after T_o2."""
+    t = result["t"]
+    ctrl = result.metadata["controller"]["params"]
+    obs = result.metadata["observer"]["params"]
+    e1, s = true_errors(result)
+    e1_seen = np.linalg.norm(result["e1"], axis=1)
+    s_seen = np.linalg.norm(result["s_ec"], axis=1)
+    t_o2 = float(obs.get("T_o2", 1.0))
+    force = np.linalg.norm(result["tau_ext_hat"] - result["tau_ext"], axis=1)
+    late = (t >= t_o2) & ~switch_mask(result)
+    floor = float(force[late].max()) if late.any() else math.nan
+    worst = int(np.nonzero(late)[0][np.argmax(force[late])]) if late.any() else 0
+    dtau = result["tau_ext_hat"][worst] - result["tau_ext"][worst]
+    return {"e1": settling_time(t, e1, BAND_E1), "e1_seen": settling_time(t, e1_seen, BAND_E1),
+            "s_ec": settling_time(t, s, BAND_S), "s_seen": settling_time(t, s_seen, BAND_S),
+            "e1_bound": ctrl["T_ec1"] + ctrl["T_ec2"],
+            "s_bound": settling_time_bound(float(s[0]), ctrl["T_ec2"], ctrl["rho_ec2"]),
+            "force_floor": floor, "force_median": float(np.median(force[late])),
+            "tool_N": tool_force(model, result["q"][worst], dtau), "T_o2": t_o2,
+            "max_e1_late": float(e1[t >= 5.0].max()) if (t >= 5.0).any() else math.nan}
+
+
+def run(cfg):
+    try:
+        return simulate(cfg), "completed"
+    except SimulationDiverged as exc:
+        return exc.result, f"diverged at {exc.time:.3g} s ({exc.variable})"
+
+
+def _s(x) -> str:
+    return "never" if x is None else f"{x:.2f}"
+
+
+# --- the velocity chain ----------------------------------------------------------------
+def chain_row(model, sensor: dict, h: float, plant_step: float, seconds: float = 4.0):
+    """Noise std of q̇ and ṗ and group delay of the sensor chain on a known motion.
+
+    Joint j follows 0.5 sin(2π 0.5 t + j) at the plant rate; the sensor samples it as the
+    simulator does (drive_rate: every plant step). ṗ̂ is the backward difference of
+    M(q̃) q̇̂ at the control period, against the central difference of the true p.
+    """
+    prm = SensorParams.from_mapping(sensor)
+    n_sub = int(round(h / plant_step))
+    nv = model.nv
+    w = 2 * math.pi * 0.5
+    phase = np.arange(nv)
+    q_of = lambda t: 0.5 * np.sin(w * t + phase)  # noqa: E731
+    dq_of = lambda t: 0.5 * w * np.cos(w * t + phase)  # noqa: E731
+    q_out, dq_out = np.zeros(nv), np.zeros(nv)
+    sensor_block = Sensor(prm, model, h, 0, q_out, dq_out, plant_step)
+    steps = int(seconds / h)
+    v_hat, v_true, p_hat = np.zeros((steps, nv)), np.zeros((steps, nv)), np.zeros((steps, nv))
+    p_true = np.zeros((steps, nv))
+    for k in range(steps):
+        t = k * h
+        if prm.drive_rate and k:
+            for i in range(n_sub):
+                ts = (k - 1) * h + (i + 1) * plant_step
+                sensor_block.sample(q_of(ts), dq_of(ts))
+        sensor_block.measure(k, q_of(t), dq_of(t))
+        v_hat[k], v_true[k] = dq_out, dq_of(t)
+        p_hat[k] = model.terms(q_out, dq_out).M @ dq_out
+        p_true[k] = model.terms(q_of(t), dq_of(t)).M @ dq_of(t)
+    use = slice(int(1.0 / h), None)  # after the filters' start
+    delays = np.arange(0, 0.02, plant_step)
+    errs = [np.sqrt(np.mean((v_hat[use] - dq_of(np.arange(steps)[use, None] * h - d)) ** 2))
+            for d in delays]
+    d_best = float(delays[int(np.argmin(errs))])
+    noise_v = float(np.std(v_hat[use] - dq_of(np.arange(steps)[use, None] * h - d_best)))
+    pdot_hat = np.diff(p_hat, axis=0) / h
+    pdot_true = np.diff(p_true, axis=0) / h
+    noise_p = float(np.std(pdot_hat[use] - pdot_true[use]))
+    return noise_v, noise_p, d_best
+
+
+def chain_section(lines: list[str]) -> None:
+    model = load_robot("twolink")
+    lines += ["## The velocity chain per preset", "",
+              "2-link arm, joint j at 0.5 sin(π t + j) rad, 4 s (the first second left out); "
+              "q̇ noise = std of q̇̂ − q̇(t − d) at the best-fit delay d; ṗ noise = std of the "
+              "backward difference of M(q̃) q̇̂ at the control period against that of the true "
+              "p (what the observer's `backward_difference` source sees).", "",
+              "| chain | control period | q̇ noise std [rad/s] | ṗ noise std [N m] | "
+              "group delay [ms] |", "|---|---|---|---|---|"]
+    rows = {"ideal": ({}, 1e-4, 1e-4)}
+    for name in ("drive_1khz", "drive_500hz"):
+        cfg = expand_preset({"sensor": {"preset": name}})
+        rows[name] = (cfg["sensor"], cfg["control_period"], cfg["plant_step"])
+    base = expand_preset({"sensor": {"preset": "drive_1khz"}})["sensor"]
+    for chain in ("difference", "levant", "kalman"):
+        rows[f"drive_1khz, velocity = {chain}"] = ({**base, "velocity": chain}, 1e-3, 1e-4)
+    rows["drive_1khz, lowpass at the control rate"] = ({**base, "drive_rate": False}, 1e-3,
+                                                       1e-4)
+    rows["20-bit, difference, h = 1e-4 (issue's case)"] = (
+        {"encoder_counts": 1 << 20, "velocity": "difference"}, 1e-4, 1e-4)
+    for name, (sensor, h, plant_step) in rows.items():
+        sensor = {k: v for k, v in sensor.items() if k != "preset"}
+        nv_, npd, d = chain_row(model, sensor, h, plant_step)
+        lines.append(f"| {name} | {h * 1e3:g} ms | {nv_:.3g} | {npd:.3g} | {d * 1e3:.2f} |")
+    lines.append("")
+
+
+# --- ablation at 1 kHz ------------------------------------------------------------------
+ABLATION = {
+    "paper's steps (explicit Euler everywhere)": ({}, {}),
+    "+ implicit injection (Eq. 8)": ({"implicit_injection": True}, {}),
+    "+ implicit gain update (Eq. 10)": ({"implicit_injection": True,
+                                         "implicit_gain_update": True}, {}),
+    "+ exact flow of Phi_1, Phi_2": ({"implicit_injection": True, "implicit_gain_update": True,
+                                      "phi_step": "exact"}, {}),
+    "+ exact flow of Phi_e2 (controller)": ({"implicit_injection": True,
+                                             "implicit_gain_update": True,
+                                             "phi_step": "exact"}, {"phi_step": "exact"}),
+    "exact flows only": ({"phi_step": "exact"}, {"phi_step": "exact"}),
+    "bounded exponential phi_cap = 6 (Euler)": ({"implicit_injection": True,
+                                                 "implicit_gain_update": True,
+                                                 "phi_cap": 6.0}, {}),
+}
+
+
+def ablation_section(lines: list[str]) -> None:
+    model = load_robot("twolink")
+    lines += ["## Discretization ablation at 1 kHz", "",
+              "The paper's 2-link experiment (10 s) under `drive_1khz` sensing (ṗ by "
+              "`levant_filtering`, which every row needs), each row a set of discrete-time "
+              "options; and the same with the exact state (`ideal` sensing at 1 kHz) and the "
+              "`oracle` residual, which isolates the sampled loop. Times in s; e1/s_ec on the "
+              "true state (the controller's view in brackets); bounds T_ec1 + T_ec2 = 3 s and "
+              "Lemma 1's for s_ec.", "",
+              "| sensing | options | status | e1 [s] | s_ec [s] (bound) | force band after "
+              "T_o2 [N m] | median force error [N m] |", "|---|---|---|---|---|---|---|"]
+    drive = expand_preset({"sensor": {"preset": "drive_1khz"}})
+    for sensing in ("drive_1khz", "exact state, oracle"):
+        for name, (obs, ctrl) in ABLATION.items():
+            if sensing == "drive_1khz":
+                cfg = PAPER.replace(control_period=1e-3, plant_step=1e-4,
+                                    sensor={k: v for k, v in drive["sensor"].items()
+                                            if k != "preset"},
+                                    observer_params={"rate_source": "levant_filtering", **obs},
+                                    controller_params=ctrl)
+            else:
+                cfg = PAPER.replace(control_period=1e-3, plant_step=1e-4,
+                                    observer_params={"rate_source": "oracle", **obs},
+                                    controller_params=ctrl)
+            result, status = run(cfg)
+            if status != "completed":
+                lines.append(f"| {sensing} | {name} | {status} | | | | |")
+                continue
+            j = judge(result, model)
+            lines.append(f"| {sensing} | {name} | completed | {_s(j['e1'])} "
+                         f"[{_s(j['e1_seen'])}] | {_s(j['s_ec'])} [{_s(j['s_seen'])}] "
+                         f"({j['s_bound']:.2f}) | {j['force_floor']:.3g} | "
+                         f"{j['force_median']:.3g} |")
+    lines.append("")
+
+
+# --- done-when runs -----------------------------------------------------------------------
+def done_configs() -> dict:
+    out = {}
+    for preset in ("drive_1khz", "drive_500hz"):
+        out[f"2-link paper experiment, {preset}"] = PAPER.replace(sensor={"preset": preset})
+        out[f"Panda sinusoid, restoring spring, {preset}"] = PANDA.replace(
+            sensor={"preset": preset})
+    psr = scenario_config("press_slide_release", "panda")
+    out["Panda press-slide-release, drive_1khz"] = psr.replace(
+        sensor={**psr.sensor, "preset": "drive_1khz"})
+    return out
+
+
+def done_section(lines: list[str]) -> None:
+    lines += ["## Done-when runs", "",
+              "e1, s_ec on the true state (controller's view in brackets) against T_ec1 + "
+              "T_ec2 and Lemma 1's bound; the force band is the largest ‖τ̂ext − τext‖ after "
+              "T_o2 outside the 20 ms contact-switch windows (the smallest band it then stays "
+              "in), with the equivalent force at the tool at that sample.", "",
+              "| run | status | e1 [s] (bound) | s_ec [s] (bound) | force band after T_o2 "
+              "[N m] | at the tool [N] | median force error [N m] | wall [s] |",
+              "|---|---|---|---|---|---|---|---|"]
+    for name, cfg in done_configs().items():
+        model = load_robot(cfg.robot)
+        start = time.perf_counter()
+        result, status = run(cfg)
+        wall = time.perf_counter() - start
+        if status != "completed":
+            lines.append(f"| {name} | {status} | | | | | | {wall:.1f} |")
+            continue
+        j = judge(result, model)
+        lines.append(f"| {name} | completed | {_s(j['e1'])} [{_s(j['e1_seen'])}] "
+                     f"({j['e1_bound']:.2f}) | {_s(j['s_ec'])} [{_s(j['s_seen'])}] "
+                     f"({j['s_bound']:.2f}) | {j['force_floor']:.3g} | {j['tool_N']:.3g} | "
+                     f"{j['force_median']:.3g} | {wall:.1f} |")
+    lines.append("")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default="chain,ablation,done")
+    parser.add_argument("--out", type=Path, default=PAGE)
+    args = parser.parse_args()
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                         text=True, cwd=HERE).stdout.strip()
+    lines = ["# The loop of a real arm (issue #24, extensions beyond the paper)", "",
+             f"Generated by `python examples/real_arm_results.py` at git {rev or '?'} on "
+             f"{platform.node()} (Python {platform.python_version()}); not edited by hand.", ""]
+    sections = {"chain": chain_section, "ablation": ablation_section, "done": done_section}
+    for key in args.only.split(","):
+        sections[key](lines)
+        print("\n".join(lines), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
