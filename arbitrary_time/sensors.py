@@ -59,7 +59,7 @@ class SensorParams(Params):
                                    "cutoff of the 'lowpass' velocity filter")
     levant_bound: float = param(1e3, "positive", "rad/s^3",
                                 "bound L on |q^(3)| of the 'levant' velocity differentiator")
-    kalman_accel: float = param(1e3, "positive", "rad/s^2",
+    kalman_accel: float = param(1.0, "positive", "rad/s^2",
                                 "std of the white acceleration of the 'kalman' estimator")
     drive_rate: bool = param(False, doc="EXTENSION: sample q and run the velocity chain at "
                                         "every plant step (the drive's rate)")

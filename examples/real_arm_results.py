@@ -76,9 +76,11 @@ def judge(result, model) -> dict:
             "s_ec": settling_time(t, s, BAND_S), "s_seen": settling_time(t, s_seen, BAND_S),
             "e1_bound": ctrl["T_ec1"] + ctrl["T_ec2"],
             "s_bound": settling_time_bound(float(s[0]), ctrl["T_ec2"], ctrl["rho_ec2"]),
+            "e1_floor": float(e1[t >= ctrl["T_ec1"] + ctrl["T_ec2"]].max()),
+            "s_floor": float(s[t >= 1.5].max()),
             "force_floor": floor, "force_median": float(np.median(force[late])),
             "tool_N": tool_force(model, result["q"][worst], dtau), "T_o2": t_o2,
-            "max_e1_late": float(e1[t >= 5.0].max()) if (t >= 5.0).any() else math.nan}
+            }
 
 
 def run(cfg):
@@ -148,10 +150,13 @@ def chain_section(lines: list[str]) -> None:
         cfg = expand_preset({"sensor": {"preset": name}})
         rows[name] = (cfg["sensor"], cfg["control_period"], cfg["plant_step"])
     base = expand_preset({"sensor": {"preset": "drive_1khz"}})["sensor"]
-    for chain in ("difference", "levant", "kalman"):
-        rows[f"drive_1khz, velocity = {chain}"] = ({**base, "velocity": chain}, 1e-3, 1e-4)
-    rows["drive_1khz, lowpass at the control rate"] = ({**base, "drive_rate": False}, 1e-3,
-                                                       1e-4)
+    rows["drive_1khz, velocity = lowpass 100 Hz at the drive's 10 kHz"] = (
+        {**base, "velocity": "lowpass", "drive_rate": True}, 1e-3, 1e-4)
+    rows["drive_1khz, velocity = difference at the drive's 10 kHz"] = (
+        {**base, "drive_rate": True}, 1e-3, 1e-4)
+    for chain in ("levant", "kalman"):
+        rows[f"drive_1khz, velocity = {chain} (at 1 kHz)"] = ({**base, "velocity": chain},
+                                                              1e-3, 1e-4)
     rows["20-bit, difference, h = 1e-4 (issue's case)"] = (
         {"encoder_counts": 1 << 20, "velocity": "difference"}, 1e-4, 1e-4)
     for name, (sensor, h, plant_step) in rows.items():
@@ -162,56 +167,58 @@ def chain_section(lines: list[str]) -> None:
 
 
 # --- ablation at 1 kHz ------------------------------------------------------------------
+PRESET_OBS = expand_preset({"sensor": {"preset": "drive_1khz"}})["observer_params"]
+PRESET_CTRL = expand_preset({"sensor": {"preset": "drive_1khz"}})["controller_params"]
+PAPER_STEPS = {"implicit_injection": False, "implicit_gain_update": False, "phi_step": "euler",
+               "residual_delay": 0.0}
+#: name: (observer changes, controller changes) applied to the drive_1khz preset's options
 ABLATION = {
-    "paper's steps (explicit Euler everywhere)": ({}, {}),
-    "+ implicit injection (Eq. 8)": ({"implicit_injection": True}, {}),
-    "+ implicit gain update (Eq. 10)": ({"implicit_injection": True,
-                                         "implicit_gain_update": True}, {}),
-    "+ exact flow of Phi_1, Phi_2": ({"implicit_injection": True, "implicit_gain_update": True,
-                                      "phi_step": "exact"}, {}),
-    "+ exact flow of Phi_e2 (controller)": ({"implicit_injection": True,
-                                             "implicit_gain_update": True,
-                                             "phi_step": "exact"}, {"phi_step": "exact"}),
-    "exact flows only": ({"phi_step": "exact"}, {"phi_step": "exact"}),
-    "bounded exponential phi_cap = 6 (Euler)": ({"implicit_injection": True,
-                                                 "implicit_gain_update": True,
-                                                 "phi_cap": 6.0}, {}),
+    "all of drive_1khz's options": ({}, {}),
+    "- implicit injection (Eq. 8)": ({"implicit_injection": False}, {}),
+    "- implicit gain update (Eq. 10)": ({"implicit_gain_update": False}, {}),
+    "- exact flow of Phi_1, Phi_2 (explicit Euler)": ({"phi_step": "euler"}, {}),
+    "- exact flow of Phi_1, Phi_2, + bounded exponential phi_cap = 6": (
+        {"phi_step": "euler", "phi_cap": 6.0}, {}),
+    "- exact flow of Phi_e2 (explicit)": ({}, {"phi_step": "euler"}),
+    "- zoh_lead (estimate not extrapolated)": ({}, {"zoh_lead": 0.0}),
+    "- residual_delay (sigma not aligned)": ({"residual_delay": 0.0}, {}),
+    "none (the paper's steps)": (PAPER_STEPS, {"phi_step": "euler", "zoh_lead": 0.0}),
 }
 
 
 def ablation_section(lines: list[str]) -> None:
-    model = load_robot("twolink")
     lines += ["## Discretization ablation at 1 kHz", "",
-              "The paper's 2-link experiment (10 s) under `drive_1khz` sensing (ṗ by "
-              "`levant_filtering`, which every row needs), each row a set of discrete-time "
-              "options; and the same with the exact state (`ideal` sensing at 1 kHz) and the "
-              "`oracle` residual, which isolates the sampled loop. Times in s; e1/s_ec on the "
-              "true state (the controller's view in brackets); bounds T_ec1 + T_ec2 = 3 s and "
-              "Lemma 1's for s_ec.", "",
-              "| sensing | options | status | e1 [s] | s_ec [s] (bound) | force band after "
-              "T_o2 [N m] | median force error [N m] |", "|---|---|---|---|---|---|---|"]
+              "The paper's 2-link experiment and Panda (sinusoid, restoring spring), 10 s, at "
+              "1 kHz: each row is `drive_1khz` with one discrete-time piece switched off "
+              "(last row: all off). Three sensings: the preset's (20-bit encoder, period "
+              "difference, ṗ by `levant_filtering`); the exact state with the default "
+              "`backward_difference` ṗ (`residual_delay` has no effect there); the exact state "
+              "with the `oracle` residual (ablation: isolates the sampled loop). Times in s on "
+              "the true state (the controller's view in brackets); e1 bound T_ec1 + T_ec2 = "
+              "3 s, s_ec bound Lemma 1's (in parentheses).", "",
+              "| robot | sensing | options | status | e1 [s] | s_ec [s] (bound) | max s_ec "
+              "after 1.5 s [rad/s] | force band after T_o2 [N m] | median force error [N m] |",
+              "|---|---|---|---|---|---|---|---|---|"]
     drive = expand_preset({"sensor": {"preset": "drive_1khz"}})
-    for sensing in ("drive_1khz", "exact state, oracle"):
-        for name, (obs, ctrl) in ABLATION.items():
-            if sensing == "drive_1khz":
-                cfg = PAPER.replace(control_period=1e-3, plant_step=1e-4,
-                                    sensor={k: v for k, v in drive["sensor"].items()
-                                            if k != "preset"},
-                                    observer_params={"rate_source": "levant_filtering", **obs},
-                                    controller_params=ctrl)
-            else:
-                cfg = PAPER.replace(control_period=1e-3, plant_step=1e-4,
-                                    observer_params={"rate_source": "oracle", **obs},
-                                    controller_params=ctrl)
-            result, status = run(cfg)
-            if status != "completed":
-                lines.append(f"| {sensing} | {name} | {status} | | | | |")
-                continue
-            j = judge(result, model)
-            lines.append(f"| {sensing} | {name} | completed | {_s(j['e1'])} "
-                         f"[{_s(j['e1_seen'])}] | {_s(j['s_ec'])} [{_s(j['s_seen'])}] "
-                         f"({j['s_bound']:.2f}) | {j['force_floor']:.3g} | "
-                         f"{j['force_median']:.3g} |")
+    sensor = {k: v for k, v in drive["sensor"].items() if k != "preset"}
+    for robot, base in (("2-link", PAPER), ("Panda", PANDA)):
+        model = load_robot(base.robot)
+        for sensing, rate, sensed in (("drive_1khz", "levant_filtering", sensor),
+                                      ("exact state", "backward_difference", {}),
+                                      ("exact state, oracle", "oracle", {})):
+            for name, (obs, ctrl) in ABLATION.items():
+                cfg = base.replace(control_period=1e-3, plant_step=1e-4, sensor=sensed,
+                                   observer_params={**PRESET_OBS, **obs, "rate_source": rate},
+                                   controller_params={**PRESET_CTRL, **ctrl})
+                result, status = run(cfg)
+                if status != "completed":
+                    lines.append(f"| {robot} | {sensing} | {name} | {status} | | | | | |")
+                    continue
+                j = judge(result, model)
+                lines.append(f"| {robot} | {sensing} | {name} | completed | {_s(j['e1'])} "
+                             f"[{_s(j['e1_seen'])}] | {_s(j['s_ec'])} [{_s(j['s_seen'])}] "
+                             f"({j['s_bound']:.2f}) | {j['s_floor']:.2g} | "
+                             f"{j['force_floor']:.3g} | {j['force_median']:.3g} |")
     lines.append("")
 
 
@@ -234,21 +241,23 @@ def done_section(lines: list[str]) -> None:
               "T_ec2 and Lemma 1's bound; the force band is the largest ‖τ̂ext − τext‖ after "
               "T_o2 outside the 20 ms contact-switch windows (the smallest band it then stays "
               "in), with the equivalent force at the tool at that sample.", "",
-              "| run | status | e1 [s] (bound) | s_ec [s] (bound) | force band after T_o2 "
-              "[N m] | at the tool [N] | median force error [N m] | wall [s] |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| run | status | e1 [s] (bound) | max e1 after its bound [rad] | s_ec [s] "
+              "(bound) | max s_ec after 1.5 s [rad/s] | force band after T_o2 [N m] | at the "
+              "tool [N] | median force error [N m] | wall [s] |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, cfg in done_configs().items():
         model = load_robot(cfg.robot)
         start = time.perf_counter()
         result, status = run(cfg)
         wall = time.perf_counter() - start
         if status != "completed":
-            lines.append(f"| {name} | {status} | | | | | | {wall:.1f} |")
+            lines.append(f"| {name} | {status} | | | | | | | | {wall:.1f} |")
             continue
         j = judge(result, model)
         lines.append(f"| {name} | completed | {_s(j['e1'])} [{_s(j['e1_seen'])}] "
-                     f"({j['e1_bound']:.2f}) | {_s(j['s_ec'])} [{_s(j['s_seen'])}] "
-                     f"({j['s_bound']:.2f}) | {j['force_floor']:.3g} | {j['tool_N']:.3g} | "
+                     f"({j['e1_bound']:.2f}) | {j['e1_floor']:.2g} | {_s(j['s_ec'])} "
+                     f"[{_s(j['s_seen'])}] ({j['s_bound']:.2f}) | {j['s_floor']:.2g} | "
+                     f"{j['force_floor']:.3g} | {j['tool_N']:.3g} | "
                      f"{j['force_median']:.3g} | {wall:.1f} |")
     lines.append("")
 
