@@ -14,7 +14,7 @@ step overshoots further and the run diverges within a few steps (paper-notes §1
 N > r* the run is refused with a message naming what handles it. The bound is that of the
 plain difference for every velocity taken from the encoder: the filtered chains
 (``lowpass``, ``levant``, ``kalman``) and the exact Φ step were measured to diverge as well at
-h = 1e-4 s with a 20-bit encoder (within 15 ms and 108 steps), since the adaptation (12)
+h = 1e-4 s with a 20-bit encoder (within 11 ms), since the adaptation (12)
 and the controller amplify the same noise; the Levant ṗ sources are not checked (measured to
 hold, docs/results/real_arm.md).
 """
