@@ -6,7 +6,7 @@ under ``drive_1khz`` / ``drive_500hz``, press-slide-release). e1 and s_ec are ju
 plant's TRUE state (q, q-dot against q_r, q-dot_r), the controller's view beside; the force
 error is the estimate against the true tau_ext, the band it stays in after T_o2 given in N m
 and as the equivalent force at the tool [N]. Run (a few minutes on one core):
-``python examples/real_arm_results.py [--only chain,ablation,done,sweep]``.
+``python examples/real_arm_results.py [--only encoder,chain,ablation,done,sweep]``.
 """
 
 from __future__ import annotations
@@ -77,6 +77,8 @@ def judge(result, model) -> dict:
             "e1_bound": ctrl["T_ec1"] + ctrl["T_ec2"],
             "s_bound": settling_time_bound(float(s[0]), ctrl["T_ec2"], ctrl["rho_ec2"]),
             "e1_floor": float(e1[t >= ctrl["T_ec1"] + ctrl["T_ec2"]].max()),
+            "e1_floor_away": float(np.max(e1[(t >= ctrl["T_ec1"] + ctrl["T_ec2"])
+                                             & ~switch_mask(result, 0.5)], initial=0.0)),
             "s_floor": float(s[t >= 1.5].max()),
             "force_floor": floor, "force_median": float(np.median(force[late])),
             "tool_N": tool_force(model, result["q"][worst], dtau), "T_o2": t_o2,
@@ -229,6 +231,9 @@ def done_configs() -> dict:
         out[f"2-link paper experiment, {preset}"] = PAPER.replace(sensor={"preset": preset})
         out[f"Panda sinusoid, restoring spring, {preset}"] = PANDA.replace(
             sensor={"preset": preset})
+    out["Panda sinusoid, restoring spring, drive_500hz with levant_bound = 250 (tuned to "
+        "this task)"] = PANDA.replace(sensor={"preset": "drive_500hz"},
+                                      observer_params={"levant_bound": 250.0})
     psr = scenario_config("press_slide_release", "panda")
     out["Panda press-slide-release, drive_1khz"] = psr.replace(
         sensor={**psr.sensor, "preset": "drive_1khz"})
@@ -241,7 +246,8 @@ def done_section(lines: list[str]) -> None:
               "T_ec2 and Lemma 1's bound; the force band is the largest ‖τ̂ext − τext‖ after "
               "T_o2 outside the 20 ms contact-switch windows (the smallest band it then stays "
               "in), with the equivalent force at the tool at that sample.", "",
-              "| run | status | e1 [s] (bound) | max e1 after its bound [rad] | s_ec [s] "
+              "| run | status | e1 [s] (bound) | max e1 after its bound [rad] (> 0.5 s after "
+              "a contact switch) | s_ec [s] "
               "(bound) | max s_ec after 1.5 s [rad/s] | force band after T_o2 [N m] | at the "
               "tool [N] | median force error [N m] | wall [s] |",
               "|---|---|---|---|---|---|---|---|---|---|"]
@@ -255,10 +261,47 @@ def done_section(lines: list[str]) -> None:
             continue
         j = judge(result, model)
         lines.append(f"| {name} | completed | {_s(j['e1'])} [{_s(j['e1_seen'])}] "
-                     f"({j['e1_bound']:.2f}) | {j['e1_floor']:.2g} | {_s(j['s_ec'])} "
+                     f"({j['e1_bound']:.2f}) | {j['e1_floor']:.2g} ({j['e1_floor_away']:.2g}) | "
+                     f"{_s(j['s_ec'])} "
                      f"[{_s(j['s_seen'])}] ({j['s_bound']:.2f}) | {j['s_floor']:.2g} | "
                      f"{j['force_floor']:.3g} | {j['tool_N']:.3g} | "
                      f"{j['force_median']:.3g} | {wall:.1f} |")
+    lines.append("")
+
+
+def encoder_section(lines: list[str]) -> None:
+    """The issue's case: the default observer on a 20-bit encoder with differenced q̇."""
+    from arbitrary_time import ConfigError
+
+    model = load_robot("twolink")
+    encoder = {"encoder_counts": 1 << 20, "velocity": "difference"}
+    lines += ["## The default observer on a 20-bit encoder with differenced velocity", "",
+              "The paper's 2-link experiment, 10 s (paper-notes §14 for the mechanism and the "
+              "bound N against the radius r*).", "",
+              "| setting | outcome | e1 [s] | force band after T_o2 [N m] | median force error "
+              "[N m] |", "|---|---|---|---|---|"]
+    cases = {
+        "h = 1e-4 s, default observer (backward_difference)": PAPER.replace(sensor=encoder),
+        "h = 1e-4 s, rate_source = levant_filtering (the message's advice)": PAPER.replace(
+            sensor=encoder, observer_params={"rate_source": "levant_filtering"}),
+        "h = 1e-3 s (plant 1e-4), default observer": PAPER.replace(
+            sensor=encoder, control_period=1e-3, plant_step=1e-4),
+        "16-bit, h = 1e-3 s (plant 1e-4), default observer": PAPER.replace(
+            sensor={**encoder, "encoder_counts": 1 << 16}, control_period=1e-3,
+            plant_step=1e-4),
+    }
+    for name, cfg in cases.items():
+        try:
+            result, status = run(cfg)
+        except ConfigError as exc:
+            lines.append(f"| {name} | refused before the first step: *{exc}* | | | |")
+            continue
+        if status != "completed":
+            lines.append(f"| {name} | {status} | | | |")
+            continue
+        j = judge(result, model)
+        lines.append(f"| {name} | completed | {_s(j['e1'])} | {j['force_floor']:.3g} | "
+                     f"{j['force_median']:.3g} |")
     lines.append("")
 
 
@@ -297,7 +340,7 @@ def sweep_section(lines: list[str]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default="chain,ablation,done,sweep")
+    parser.add_argument("--only", default="encoder,chain,ablation,done,sweep")
     parser.add_argument("--out", type=Path, default=PAGE)
     args = parser.parse_args()
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -305,8 +348,8 @@ def main() -> None:
     lines = ["# The loop of a real arm (issue #24, extensions beyond the paper)", "",
              f"Generated by `python examples/real_arm_results.py` at git {rev or '?'} on "
              f"{platform.node()} (Python {platform.python_version()}); not edited by hand.", ""]
-    sections = {"chain": chain_section, "ablation": ablation_section, "done": done_section,
-                "sweep": sweep_section}
+    sections = {"encoder": encoder_section, "chain": chain_section,
+                "ablation": ablation_section, "done": done_section, "sweep": sweep_section}
     for key in args.only.split(","):
         sections[key](lines)
         print("\n".join(lines), flush=True)
