@@ -6,6 +6,11 @@ control period and plant step are the preset's only while the configuration leav
 their defaults (1e-4 s, none). ``ideal`` changes nothing (the paper's world). Every number is
 listed with where it comes from in :data:`SOURCES` (``atc-sim list --params`` prints both);
 "assumed" marks the ones no public datasheet gives.
+
+The preset is expanded into the configuration's own fields when the configuration is built
+(its ``config.toml`` and ``metadata.json`` then hold every value, and a replay expands to the
+same). So a preset is chosen on a configuration that has none: ``replace`` of the preset name
+on an already expanded configuration keeps the values the first preset set.
 """
 
 from __future__ import annotations
