@@ -25,6 +25,7 @@ TINY = {
     "bench_scaling.py": ["--repeats", "1", "--duration", "0.01", "--sizes", "2", "7"],
     "bench_sweep.py": ["--runs", "2", "--duration", "0.01", "--workers", "2", "--no-dask"],
     "bench_taskspace.py": ["--repeats", "1", "--duration", "0.01"],
+    "bench_presets.py": ["--repeats", "1", "--duration", "0.01"],
     "bench_mujoco.py": ["--repeats", "1", "--duration", "0.01"],
 }
 
