@@ -230,3 +230,17 @@ def test_drive_rate_hands_over_the_latest_quantized_sample_and_quantizes_torque(
     np.testing.assert_allclose(applied / 0.5, np.round(applied / 0.5), rtol=0, atol=1e-9)
     np.testing.assert_allclose(applied[::10], 0.5 * np.round(r["tau"] / 0.5), rtol=0,
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("counts, refused", [(1 << 20, False), (1 << 16, True)])
+def test_the_refusal_follows_the_bound_at_1_khz(twolink, counts, refused):
+    # N = 44 N m (20 bit) and 701 N m (16 bit) against r* = 650 N m at h = 1e-3 s; the 16-bit
+    # run diverges at 63 ms without the check (paper-notes §14)
+    cfg = SHORT.replace(control_period=1e-3, plant_step=1e-4, reference="paper",
+                        q0=(3 * math.pi / 4, math.pi / 4),
+                        sensor={"encoder_counts": counts, "velocity": "difference"})
+    if refused:
+        with pytest.raises(ConfigError, match="701 N m"):
+            build_simulator(cfg, model=twolink)
+    else:
+        build_simulator(cfg, model=twolink)
