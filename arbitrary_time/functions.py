@@ -262,19 +262,20 @@ def phi_flow_rate_into(x: np.ndarray, h: float, T: float, rho: float, cap: float
 
 
 @njit(cache=True)
-def cap_phi(x: np.ndarray, rho: float, cap: float, out: np.ndarray) -> None:
-    r"""Bound Φ's exponential (extension, paper-notes §15): ``out`` = Φ(x) is scaled by
-    :math:`e^{c - \|x\|^\rho}` where :math:`\|x\|^\rho > c`, so that
-    :math:`\|\Phi\| = e^{c}\|x\|^{1-\rho}/(T\rho)` there.
+def capped_phi_into(x: np.ndarray, T: float, rho: float, cap: float, out: np.ndarray) -> None:
+    r"""Φ with its exponential bounded (extension, paper-notes §15), written into ``out``:
+    :math:`\Phi_c(x) = e^{\min(\|x\|^\rho, c)} x/(T\rho\|x\|^\rho)`, so that
+    :math:`\|\Phi_c\| = e^{c}\|x\|^{1-\rho}/(T\rho)` where :math:`\|x\|^\rho > c`.
     """
+    phi_into(x, T, rho, out)
     s = 0.0
     for i in range(x.shape[0]):
         s += x[i] * x[i]
-    u = math.sqrt(s) ** rho
-    if u > cap:
-        f = math.exp(cap - min(u, EXP_CLIP + cap))
+    v = math.sqrt(s)
+    if v < 1e150 and v ** rho > cap:
+        g = math.exp(cap) / (T * rho * v ** rho)
         for i in range(x.shape[0]):
-            out[i] *= f
+            out[i] = g * x[i]
 
 
 def capped_settling_time_bound(v0: float, T: float, rho: float, cap: float) -> float:

@@ -12,8 +12,8 @@ from arbitrary_time import ConfigError, ParameterError, SimulationConfig, simula
 from arbitrary_time.controllers import CONTROLLERS
 from arbitrary_time.drive_presets import PRESETS, describe_presets
 from arbitrary_time.functions import (
-    cap_phi,
     capped_phi_flow,
+    capped_phi_into,
     capped_settling_time_bound,
     euler_stability_radius,
     phi,
@@ -95,7 +95,7 @@ def test_exact_flow_rate_puts_x_where_the_ode_is_one_step_later(cap, scale):
     def rhs(_, y):
         out = phi(y, T, rho)
         if cap:
-            cap_phi(y, rho, cap, out)
+            capped_phi_into(y, T, rho, cap, out)
         return -out
 
     ode = solve_ivp(rhs, (0.0, h), x, method="LSODA", rtol=1e-11, atol=1e-14).y[:, -1]

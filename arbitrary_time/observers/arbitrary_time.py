@@ -29,7 +29,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..functions import cap_phi, capped_phi_flow, phi_flow_rate_into, phi_into, phi_reference
+from ..functions import (
+    capped_phi_flow,
+    capped_phi_into,
+    phi_flow_rate_into,
+    phi_into,
+    phi_reference,
+)
 from ..layout import pack_constants, view
 from ..parameters import Params, param
 from .base import Observer
@@ -58,9 +64,10 @@ def _phi_term(x, h, T, rho, exact, cap, out):
     if exact:
         phi_flow_rate_into(x, h, T, rho, cap, out)
     else:
-        phi_into(x, T, rho, out)
         if cap > 0.0:
-            cap_phi(x, rho, cap, out)
+            capped_phi_into(x, T, rho, cap, out)
+        else:
+            phi_into(x, T, rho, out)
 
 
 @njit(cache=True)
@@ -225,11 +232,10 @@ class ArbitraryTimeObserver(Observer):
         prm = self.params
         if prm.phi_step == "exact":
             return (x - capped_phi_flow(x, self.h, T, rho, prm.phi_cap)) / self.h
-        value = phi_reference(x, T, rho)
         u = float(np.linalg.norm(x)) ** rho
         if prm.phi_cap > 0 and u > prm.phi_cap:
-            value = value * math.exp(prm.phi_cap - u)
-        return value
+            return math.exp(prm.phi_cap) / (T * rho * u) * x  # ‖Φ_c‖ = e^c ‖x‖^(1-ρ)/(Tρ)
+        return phi_reference(x, T, rho)
 
     def reference_step(self, q, dq, tau_prev, M, C, G, tau_ext) -> None:
         """:meth:`step` in plain numpy, equation by equation (the compiled step's twin)."""
