@@ -16,7 +16,8 @@ plain difference for every velocity taken from the encoder: the filtered chains
 (``lowpass``, ``levant``, ``kalman``) and the exact Φ step were measured to diverge as well at
 h = 1e-4 s with a 20-bit encoder (within 11 ms), since the adaptation (12)
 and the controller amplify the same noise; the Levant ṗ sources are not checked (measured to
-hold, docs/results/real_arm.md).
+hold, docs/results/real_arm.md). A velocity the drive measures (``velocity = "measured"``,
+with or without ``noise_dq``) is not checked: nothing is differenced from the encoder.
 """
 
 from __future__ import annotations
@@ -35,10 +36,9 @@ RAW_RATE_SOURCES = ("backward_difference",)
 
 def residual_noise_bound(sensor: SensorParams, model: RobotModel, q0: np.ndarray,
                          h: float, drive_period: float) -> float:
-    """N [N m]: the worst-case residual error from the sensor's quantization and noise."""
+    """N [N m]: the worst-case residual error of a velocity differenced from the encoder."""
     e_q = 0.5 * sensor.quantum + 3.0 * sensor.noise_q
-    e_v = (2.0 * e_q / drive_period if sensor.velocity != "measured" else 0.0) \
-        + 3.0 * sensor.noise_dq
+    e_v = 2.0 * e_q / drive_period + 3.0 * sensor.noise_dq
     m_norm = float(np.linalg.norm(model.terms(q0, np.zeros(model.nv)).M, 2))
     return 2.0 * math.sqrt(model.nv) * m_norm * e_v / h
 
@@ -47,7 +47,7 @@ def check_observer_sensing(observer, sensor: SensorParams, model: RobotModel,
                            q0: np.ndarray, h: float, drive_period: float) -> None:
     """Raise ConfigError when the residual noise bound exceeds Φ2's explicit-Euler radius."""
     prm = getattr(observer, "params", None)
-    if observer.name != "arbitrary_time" or prm is None or sensor.is_ideal() \
+    if observer.name != "arbitrary_time" or prm is None or sensor.velocity == "measured" \
             or prm.rate_source not in RAW_RATE_SOURCES:
         return
     bound = residual_noise_bound(sensor, model, q0, h, drive_period)
