@@ -24,6 +24,7 @@ from .exceptions import (
     TerminationSignal,
     URDFDefectWarning,
 )
+from .identification import command as identification_command
 from .naming import printable
 from .progress import ProgressBar, compile_notice
 from .study import command as study_command
@@ -31,7 +32,7 @@ from .sweep import command as sweep_command
 from .termination import signals_as_interrupts
 
 SUBCOMMANDS = ("run", "list", "check", "paper", "replay", "export", "plot", "study",
-               "sweep", "certify")
+               "sweep", "certify", "excite", "identify")
 DEFAULT_PAPER_DIR = "atc-paper"
 EXIT_INTERNAL = 1
 
@@ -198,6 +199,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     plotting.add_parser(sub, _Formatter)
     sweep_command.add_sweep_parser(sub, _Formatter)
     sweep_command.add_certify_parser(sub, _Formatter)
+    identification_command.add_parsers(sub, _Formatter, _add_robot_args)
     return parser
 
 
@@ -489,7 +491,8 @@ def _folders(paths) -> list[str]:
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,
             "replay": _cmd_replay, "export": export.run, "plot": plotting.run,
             "study": study_command.run, "sweep": sweep_command.cmd_sweep,
-            "certify": sweep_command.cmd_certify}
+            "certify": sweep_command.cmd_certify, "excite": identification_command.cmd_excite,
+            "identify": identification_command.cmd_identify}
 
 
 def _normalize(argv: list[str]) -> list[str]:
