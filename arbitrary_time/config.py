@@ -90,6 +90,10 @@ class SimulationConfig(Params):
         {}, doc="how the simulated arm differs from the model, e.g. mass_scale=1.2 "
                 "payload_mass=1 viscous_friction=0.5 (TOML [plant])", kind="table",
         flag="plant-param")
+    identified: str = param(
+        "", doc="an 'atc-sim identify' folder: its model.urdf and friction.toml become the "
+                "observer's and controller's model, the friction compensated ([plant] still "
+                "describes the arm); an extension", metavar="DIR")
     sensor: Mapping[str, Any] = param(
         {}, doc="sensors and actuation, e.g. encoder_counts=4096 delay=1 "
                 "velocity=difference (TOML [sensor])", kind="table", flag="sensor-param")
@@ -99,6 +103,10 @@ class SimulationConfig(Params):
         if not isinstance(self.robot, str) or not self.robot:
             raise ParameterError("robot", self.robot, "a robot name or URDF path", "config")
         object.__setattr__(self, "torque_limit", _torque_limit(self.torque_limit))
+        if not isinstance(self.identified, str):
+            raise ParameterError("identified", self.identified, "a folder path", "config")
+        if self.identified:
+            object.__setattr__(self, "identified", os.path.abspath(self.identified))
         self._move_noise_to_sensor()
         self._validate_blocks()
         self.plant_params  # noqa: B018  (validates the [plant] table)
@@ -286,6 +294,9 @@ def config_from_table(data: dict[str, Any], folder: Path, where: str,
             (plant["urdf"].endswith(".urdf") or "/" in plant["urdf"]) and \
             not Path(plant["urdf"]).is_absolute():
         plant["urdf"] = str((folder / plant["urdf"]).resolve())
+    identified = data.get("identified")
+    if isinstance(identified, str) and identified and not Path(identified).is_absolute():
+        data["identified"] = os.path.abspath(folder / identified)
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():

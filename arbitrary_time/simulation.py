@@ -111,8 +111,12 @@ class Simulator:
                  seed: int = 0, plant_model: RobotModel | None = None,
                  friction: JointFriction | None = None,
                  metadata: dict[str, Any] | None = None,
-                 wrench: WrenchEstimator | None = None) -> None:
+                 wrench: WrenchEstimator | None = None,
+                 compensation: Any = None) -> None:
         self.model = model
+        #: the identified friction compensated in the loop (an extension, see
+        #: :mod:`arbitrary_time.identification.in_loop`), or None
+        self.compensation = compensation
         #: the simulated arm (the truth); the model itself unless ``[plant]`` says otherwise
         self.plant_model = plant_model if plant_model is not None else model
         if self.plant_model.nq != model.nq or self.plant_model.nv != model.nv:
@@ -236,6 +240,8 @@ class Simulator:
         plant_single, dt = plant.single_step, plant.dt
         env_each_step = not plant.provides_tau_ext
         oracle_tau_ext = tau_ext if oracle else None  # only the oracle ablation reads it
+        comp = self.compensation
+        tau_obs = tau if comp is None else comp.model_torque  # the observer's input torque
         rec = 0
         k = 0
         wall = _time.perf_counter()
@@ -255,7 +261,7 @@ class Simulator:
                 if faulty:
                     injector.after_environment(k)
                 if k:
-                    obs_step(q_meas, dq_meas, tau, M, C, G, oracle_tau_ext)
+                    obs_step(q_meas, dq_meas, tau_obs, M, C, G, oracle_tau_ext)
                 j = k % REFERENCE_CHUNK
                 if j == 0:  # sample the reference a chunk at a time (bounded memory)
                     chunk = np.arange(k, min(k + REFERENCE_CHUNK, self.n_steps)) * h
@@ -270,10 +276,14 @@ class Simulator:
                 else:
                     adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
                 ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
+                if comp is not None:
+                    comp.compensate(tau, dq_meas)
                 if limit is not None:
                     hit = _saturate(tau, limit)
                     saturated += hit
                     saturation_flag[0] = 1.0 if hit else 0.0
+                if comp is not None:
+                    comp.observed(tau)
                 which, idx = _first_bad(check, DIVERGENCE_LIMIT)
                 if which >= 0:
                     raise self._diverged(which, idx, check, check_names, k, t)
@@ -383,6 +393,12 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     plant_params = config.plant_params
     plant_model, friction = build_plant(model, plant_params, lock=config.lock,
                                         gravity=config.gravity)
+    robot, compensation = model, None
+    if config.identified:  # the identified model for the observer and the controller
+        from .identification.in_loop import FrictionCompensation, load_identified
+
+        model, identified_friction = load_identified(config.identified, robot)
+        compensation = FrictionCompensation(identified_friction)
     h = config.control_period
     observer = make_observer(config.observer, model, h, config.observer_params)
     controller = make_controller(config.controller, model, h, config.controller_params)
@@ -405,20 +421,22 @@ def build_simulator(config: SimulationConfig, model: RobotModel | None = None, *
     dq0 = np.array(config.dq0) if config.dq0 else None
     limit = _torque_limit(config, model)
     origin = provenance()
-    metadata = {"config": config.to_dict(), "robot": robot_metadata(model),
+    metadata = {"config": config.to_dict(), "robot": robot_metadata(robot),
                 "plant": plant_metadata(plant_model, plant_params, friction),
                 "sensor": config.sensor_params.to_dict(),
                 "versions": versions(), "git_revision": origin["git_revision"],
                 "provenance": origin, "seed": config.seed}
     if user:
         metadata["user_functions"] = user
+    if compensation is not None:
+        metadata["identified"] = compensation.metadata(config.identified, model)
     return Simulator(model, observer=observer, controller=controller, admittance=admittance,
                      environment=env_block, reference=ref_block, duration=config.duration,
                      control_period=h, plant_step=config.plant_step,
                      integrator=config.integrator, record_every=config.record_every, q0=q0,
                      dq0=dq0, torque_limit=limit, sensor=config.sensor_params,
                      seed=config.seed, plant_model=plant_model, friction=friction,
-                     metadata=metadata, wrench=wrench)
+                     metadata=metadata, wrench=wrench, compensation=compensation)
 
 
 def simulate(config: SimulationConfig | None = None, *, model: RobotModel | None = None,

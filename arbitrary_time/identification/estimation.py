@@ -138,9 +138,10 @@ def consistent_fit(eq: Equations, base: BaseParameters, sigma: np.ndarray,
         bottom = np.hstack([sq * jac, np.zeros((10 * n_b, p - r))])
         return np.vstack([top, bottom])
 
-    sol = scipy.optimize.least_squares(residual, v0, jac=jacobian, method="trf",
-                                       x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                                       max_nfev=2000)
+    with np.errstate(over="ignore", invalid="ignore"):  # trial steps may overflow exp(α)
+        sol = scipy.optimize.least_squares(residual, v0, jac=jacobian, method="trf",
+                                           x_scale="jac", xtol=1e-12, ftol=1e-12,
+                                           gtol=1e-12, max_nfev=2000)
     child, _ = split(sol.x)
     theta = child + rest
     x = np.concatenate([base.E @ theta, sol.x[10 * n_b:]])
