@@ -1,0 +1,192 @@
+"""Measure the identification workflow and write docs/results/identification.md.
+
+    PYTHONPATH=. python examples/identification_study.py [--out docs/results/identification.md]
+
+1. Panda whose plant differs from the model (mass x1.2, 0.5 kg payload at the tool, joint
+   friction b = 0.3, f_c = 0.5 on every joint), ideal sensing: excite -> run -> identify
+   (validated on a second excitation, another seed) -> free-space runs with the nominal and
+   the identified model: the force-estimate error after T_o2 and e1's settling.
+2. The 2-link arm: base-parameter error against encoder resolution and position noise.
+3. FIGAROH's QR base parameters on the same 2-link data (if figaroh is installed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arbitrary_time.config import SimulationConfig
+from arbitrary_time.identification.excitation import design
+from arbitrary_time.identification.excite_output import excitation_config, write_excitation
+from arbitrary_time.identification.identify import IdentifySettings, identify
+from arbitrary_time.identification.outputs import write_identification
+from arbitrary_time.identification.regressor import standard_parameters
+from arbitrary_time.metrics import measure
+from arbitrary_time.model import load_robot
+from arbitrary_time.plant_model import PlantParams, build_plant
+from arbitrary_time.simulation import simulate
+
+PANDA_PLANT = {"mass_scale": [1.2], "payload_mass": 0.5, "viscous_friction": [0.3],
+               "coulomb_friction": [0.5]}
+TWOLINK_PLANT = {"mass_scale": [1.2], "viscous_friction": [0.3], "coulomb_friction": [0.5]}
+NOISE = [(0, 0.0), (2**20, 0.0), (2**16, 0.0), (0, 1e-5), (0, 1e-4), (2**14, 1e-4)]
+
+
+def excite_and_record(robot: str, plant: dict, folder: Path, seed: int, duration: float,
+                      sensor: dict | None = None) -> tuple[Path, float]:
+    """Excitation folder + recorded run folder; returns the run folder and cond."""
+    model = load_robot(robot)
+    traj, cond = design(model, seed=seed)
+    ex = folder / f"excite-{robot}-{seed}"
+    write_excitation(ex, excitation_config(SimulationConfig(robot=robot), duration), traj,
+                     model.joint_names)
+    from arbitrary_time.config import load_config_file
+
+    config = load_config_file(ex / "config.toml").replace(plant=plant, sensor=sensor or {})
+    run = folder / f"run-{robot}-{seed}-{abs(hash(str(sensor))) % 10**6}"
+    simulate(config).save(run)
+    return run, cond
+
+
+def free_space(robot: str, plant: dict, identified: str, duration: float) -> dict:
+    """Median force-estimate error after T_o2 and e1's settling of a free-space run."""
+    result = simulate(SimulationConfig(robot=robot, environment="none", duration=duration,
+                                       plant=plant, identified=identified))
+    force = measure(result, "force_error")
+    e1 = measure(result, "e1")
+    t = result["t"]
+    err = np.linalg.norm(result["tau_ext_hat"] - result["tau_ext"], axis=1)
+    after = t >= (force["bound_s"] or 0.0)
+    return {"median": float(np.median(err[after])), "bound": force["bound_s"],
+            "e1_settle": e1["measured_s"], "e1_bound": e1["bound_s"], "e1_pass": e1["pass"]}
+
+
+def base_errors(result, plant_model) -> tuple[float, float]:
+    """Largest relative error of the base parameters with |beta| > 1e-3, and the largest
+    absolute error of the others."""
+    true = result.base.E @ standard_parameters(plant_model)
+    est = result.estimate.x_ls[:result.base.count]
+    big = np.abs(true) > 1e-3
+    rel = float(np.max(np.abs(est[big] - true[big]) / np.abs(true[big])))
+    small = float(np.max(np.abs(est[~big] - true[~big]))) if np.any(~big) else 0.0
+    return rel, small
+
+
+def figaroh_row(result) -> str:
+    """FIGAROH's QR-pivoting base parameters (OLS) on our equations, against the truth."""
+    try:
+        from figaroh.tools.qrdecomposition import QRDecomposer
+    except ImportError as exc:
+        return f"FIGAROH is not installed ({exc}); pip install '.[identify]'"
+    eq = result.fit.eq
+    names = [*result.base.names, *result.estimate.names[result.base.count:]]
+    W = np.hstack([eq.Y, eq.F])
+    dec = QRDecomposer()
+    W_b, params = dec.decompose_with_pivoting(eq.y, W, names)
+    phi = np.array(list(params.values()))
+    ours = result.fit.predicted_ls.reshape(-1)
+    theirs = W_b @ phi
+    return (f"FIGAROH {getattr(__import__('figaroh'), '__version__', '?')}: "
+            f"{len(phi)} base parameters (ours: {result.base.count} + "
+            f"{len(result.estimate.names) - result.base.count} friction); largest "
+            f"difference of the predicted torques {np.max(np.abs(ours - theirs)):.3g} N m")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default="docs/results/identification.md")
+    args = parser.parse_args()
+    lines: list[str] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        # 1. Panda
+        panda = load_robot("panda")
+        start = time.perf_counter()
+        run, cond = excite_and_record("panda", PANDA_PLANT, folder, 0, 30.0)
+        val, _ = excite_and_record("panda", PANDA_PLANT, folder, 1, 30.0)
+        recorded = time.perf_counter() - start
+        start = time.perf_counter()
+        res = identify(panda, run, IdentifySettings(), validation=val)
+        id_time = time.perf_counter() - start
+        write_identification(res, folder / "id-panda")
+        nominal = free_space("panda", PANDA_PLANT, "", 10.0)
+        ident = free_space("panda", PANDA_PLANT, str(folder / "id-panda"), 10.0)
+        plant, _ = build_plant(panda, PlantParams.from_mapping(PANDA_PLANT))
+        rel, small = base_errors(res, plant)
+        rms_id = res.rms(res.fit)
+        rms_val = res.rms(res.validation)
+        fr = res.friction
+        lines += [
+            "## Panda: excite -> run (plant mismatch, ideal sensing) -> identify -> run",
+            "",
+            "Plant: mass x1.2 on every body, 0.5 kg point payload at `panda_hand_tcp`, joint "
+            "friction b = 0.3 N m s/rad and f_c = 0.5 N m (tanh, v_s = 1e-3 rad/s) on all 7 "
+            "joints. The `drive_1khz` sensing preset does not exist on this branch, so only "
+            "ideal sensing is measured.",
+            "",
+            f"- excitation (seed 0, 3 periods of 10 s, 5 harmonics): condition number "
+            f"{cond:.4g}; validation trajectory: seed 1",
+            f"- identification: {res.base.count} base parameters + {2 * panda.nv} friction, "
+            f"condition number of the recording's regressor {res.condition:.4g}, "
+            f"{res.fit.data.n_samples} samples, {id_time:.1f} s (recording the two runs: "
+            f"{recorded:.0f} s)",
+            f"- base parameters (|beta| > 1e-3): largest relative error {100 * rel:.3g} %; "
+            f"others: largest absolute error {small:.2g}",
+            f"- friction: b in [{fr.viscous.min():.4f}, {fr.viscous.max():.4f}], f_c in "
+            f"[{fr.coulomb.min():.4f}, {fr.coulomb.max():.4f}] (true 0.3, 0.5)",
+            f"- torque residual RMS, identification data: max {rms_id.max():.3g} N m "
+            f"(per joint: {', '.join(f'{v:.2g}' for v in rms_id)})",
+            f"- torque residual RMS, validation recording: max {rms_val.max():.3g} N m "
+            f"(per joint: {', '.join(f'{v:.2g}' for v in rms_val)})",
+            f"- consistent fit / LS residual sum of squares: {res.estimate.cost_ratio:.6f}",
+            "",
+            "Free-space run (default reference, 10 s, `environment = \"none\"`, the same "
+            "plant):",
+            "",
+            "| model | median ‖τ̂_ext − τ_ext‖ after T_o2 [N m] | e1 settles [s] | e1 bound [s] |",
+            "|---|---|---|---|",
+        ]
+        for label, row in (("nominal URDF", nominal), ("identified", ident)):
+            settle = "never" if row["e1_settle"] is None else f"{row['e1_settle']:.3f}"
+            lines.append(f"| {label} | {row['median']:.4g} | {settle} | "
+                         f"{row['e1_bound']} ({'PASS' if row['e1_pass'] else 'FAIL'}) |")
+        lines += ["", f"Ratio nominal / identified: {nominal['median'] / ident['median']:.1f}x "
+                  f"(T_o2 = {nominal['bound']} s).", ""]
+        # 2. 2-link noise table
+        twolink = load_robot("twolink")
+        plant2, _ = build_plant(twolink, PlantParams.from_mapping(TWOLINK_PLANT))
+        lines += ["## 2-link arm: base-parameter error against sensing", "",
+                  "Plant mass x1.2, b = 0.3, f_c = 0.5; excitation seed 0, 20 s; sensing "
+                  "through `[sensor]` (encoder counts per revolution, Gaussian noise on q; "
+                  "q̇ measured with the same noise model), default filter (10 Hz).", "",
+                  "| encoder counts/rev | noise_q [rad] | max rel. error |β|>1e-3 | "
+                  "max abs. error (others) | torque RMS [N m] |", "|---|---|---|---|---|"]
+        first = None
+        for counts, noise in NOISE:
+            sensor = {"encoder_counts": counts, "noise_q": noise} if counts or noise else {}
+            run2, _ = excite_and_record("twolink", TWOLINK_PLANT, folder, 0, 20.0, sensor)
+            r2 = identify(twolink, run2, IdentifySettings())
+            first = first or r2
+            rel2, small2 = base_errors(r2, plant2)
+            lines.append(f"| {counts or 'exact'} | {noise:g} | {100 * rel2:.3g} % | "
+                         f"{small2:.2g} | {r2.rms(r2.fit).max():.3g} |")
+        lines += ["", "## FIGAROH on the same 2-link recording (ideal sensing)", "",
+                  figaroh_row(first), ""]
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                         text=True).stdout.strip()
+    header = ["# Identification: measured results", "",
+              "Generated by `PYTHONPATH=. python examples/identification_study.py` "
+              f"(git {rev}, Python {platform.python_version()}, {platform.machine()}). "
+              "Do not edit by hand.", ""]
+    Path(args.out).write_text("\n".join(header + lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
