@@ -26,6 +26,7 @@ TINY = {
     "bench_sweep.py": ["--runs", "2", "--duration", "0.01", "--workers", "2", "--no-dask"],
     "bench_taskspace.py": ["--repeats", "1", "--duration", "0.01"],
     "bench_mujoco.py": ["--repeats", "1", "--duration", "0.01"],
+    "bench_identify.py": ["--repeats", "1", "--duration", "3"],
 }
 
 

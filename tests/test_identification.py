@@ -12,10 +12,10 @@ import pytest
 from arbitrary_time.exceptions import ConfigError
 from arbitrary_time.identification.base_parameters import model_base_parameters
 from arbitrary_time.identification.consistency import (
+    constrained_quadratic,
     is_consistent,
-    log_cholesky,
     nearest_consistent,
-    theta_of,
+    pseudo_inertia,
 )
 from arbitrary_time.identification.excitation import design
 from arbitrary_time.identification.friction import read_friction
@@ -80,21 +80,23 @@ def test_base_parameters_reproduce_the_regressor(twolink, panda):
     assert len(inertial_parameter_names(twolink)) == 20
 
 
-def test_log_cholesky_round_trip_and_jacobian():
+def test_consistency_is_the_pseudo_inertia_and_the_fit_stays_inside():
+    """J(θ) matches Pinocchio's; the barrier fit returns the unconstrained minimum when it is
+    consistent and a consistent body on the boundary's side when it is not."""
     rng = np.random.default_rng(1)
-    for _ in range(5):  # a body of random point masses: consistent by construction
-        theta = sum(pin.Inertia(float(m), rng.normal(size=3), np.zeros((3, 3)))
-                    .toDynamicParameters() for m in rng.uniform(0.1, 2.0, 6))
-        phi = log_cholesky(theta)
-        back, jac = theta_of(phi)
-        np.testing.assert_allclose(back, theta, atol=1e-12)
-        eps = 1e-7
-        numeric = np.array([(theta_of(phi + eps * e)[0] - theta_of(phi - eps * e)[0]) / (2 * eps)
-                            for e in np.eye(10)]).T
-        np.testing.assert_allclose(jac, numeric, atol=1e-6)
+    theta = sum(pin.Inertia(float(m), rng.normal(size=3), np.zeros((3, 3)))
+                .toDynamicParameters() for m in rng.uniform(0.1, 2.0, 6))
+    np.testing.assert_allclose(pseudo_inertia(theta), pin.PseudoInertia.FromDynamicParameters(
+        theta).toMatrix(), atol=1e-12)
+    assert is_consistent(theta)
+    H = np.diag(rng.uniform(1.0, 3.0, 10))
+    x, _ = constrained_quadratic(H, H @ theta, 1, nearest_consistent(0.5 * theta), gap=1e-12)
+    np.testing.assert_allclose(x, theta, atol=1e-5)
     bad = theta.copy()
-    bad[4] = -1.0  # a negative moment
-    assert not is_consistent(bad) and is_consistent(nearest_consistent(bad))
+    bad[4] = -1.0  # a negative moment: the unconstrained minimum is not a body
+    assert not is_consistent(bad)
+    x, _ = constrained_quadratic(H, H @ bad, 1, nearest_consistent(bad), gap=1e-12)
+    assert is_consistent(x, rtol=1e-9) and np.linalg.norm(x - bad) < np.linalg.norm(theta - bad)
 
 
 def test_excitation_rests_at_both_ends_within_limits(twolink, trajectory):

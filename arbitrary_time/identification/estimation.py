@@ -9,12 +9,12 @@ With the base regressor :math:`W_b` (the independent columns of Y) and the frict
 2. by weighted least squares, every row of joint i divided by :math:`\sigma_i`; the standard
    errors are :math:`\sqrt{\operatorname{diag}(s^2 (A_w^T A_w)^{-1})}`, :math:`s^2 =
    \|r_w\|^2/(n - p)`;
-3. physically consistently: the bodies' parameters :math:`\theta(\phi)`
-   (:mod:`.consistency`) and f minimize :math:`\|A_w x(\phi, f) - y_w\|^2 + \lambda\|\theta(\phi)
-   - \theta_0\|^2`, :math:`x = (E\theta(\phi), f)`, θ_0 the URDF's parameters (the prior).
-   The small λ (``prior_weight`` × the mean squared column norm of A_w) only decides the
-   directions the data cannot see; the fit is solved on the p × p triangle of a QR of A_w
-   (same minimizer, p rows instead of N nv).
+3. physically consistently: the bodies' parameters θ and f minimize
+   :math:`\|A_w x - y_w\|^2 + \lambda\|\theta - \theta_0\|^2`, :math:`x = (E\theta, f)`, θ_0
+   the URDF's parameters (the prior), over every body's :math:`J(\theta_j) \succ 0`
+   (:mod:`.consistency`). The small λ (``prior_weight`` × the smallest squared singular value of
+   A_w) only decides the directions the data cannot see; the fit is solved on the p × p triangle of
+   a QR of A_w (same minimizer, p rows instead of N nv).
 """
 
 from __future__ import annotations
@@ -23,18 +23,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from ..exceptions import ConfigError
 from ..model import RobotModel
 from .base_parameters import BaseParameters
-from .consistency import is_consistent, log_cholesky, nearest_consistent, theta_of
+from .consistency import constrained_quadratic, is_consistent, nearest_consistent
 from .dataset import Dataset
 from .friction import FrictionModel
 from .regressor import friction_parameter_names, friction_regressor, inertial_regressor
 
-PRIOR_WEIGHT = 1e-6
-"""λ relative to the mean squared column norm of the weighted regressor."""
+PRIOR_WEIGHT = 1e-4
+"""λ relative to the smallest squared singular value of the weighted regressor: the prior
+weighs at most this fraction of the weakest identifiable direction."""
 
 
 @dataclass(frozen=True)
@@ -100,11 +100,11 @@ def consistent_fit(eq: Equations, base: BaseParameters, sigma: np.ndarray,
                    prior: np.ndarray, rest: np.ndarray,
                    prior_weight: float = PRIOR_WEIGHT) -> tuple[np.ndarray, np.ndarray,
                                                                 float, int]:
-    """Step 3: (θ of the bodies, x = (Eθ, f), cost ratio to LS, iterations).
+    """Step 3: (θ of the bodies, x = (Eθ, f), cost ratio to LS, Newton steps).
 
     ``prior`` are the child links' parameters (10 n_b,) from the URDF and ``rest`` what is
-    rigidly attached to them (merged links, locked joints): body = child(φ) + rest, and the
-    child links are the ones made consistent.
+    rigidly attached to them (merged links, locked joints): body = child + rest, and the child
+    links are the ones made consistent (:func:`.consistency.constrained_quadratic`).
     """
     w = 1.0 / sigma[eq.joint]
     Aw, yw = eq.A * w[:, None], eq.y * w
@@ -113,44 +113,26 @@ def consistent_fit(eq: Equations, base: BaseParameters, sigma: np.ndarray,
     floor = float(yw @ yw - z @ z)  # the part of ||y_w||^2 no x can explain
     n_b = base.E.shape[1] // 10
     r, p = base.count, Aw.shape[1]
-    lam = prior_weight * float(np.sum(R ** 2)) / p
-    sq = np.sqrt(lam)
-    RE = R[:, :r] @ base.E
-    start = [log_cholesky(c if is_consistent(c) else nearest_consistent(c))
-             for c in prior.reshape(n_b, 10)]
+    lam = prior_weight * float(np.linalg.svd(R, compute_uv=False)[-1]) ** 2
+    # x = (θ_child, f): residual B x - c with B = [R_r E, R_f], c = z - R_r E θ_rest
+    B = np.hstack([R[:, :r] @ base.E, R[:, r:]])
+    c = z - R[:, :r] @ (base.E @ rest)
+    H = 2.0 * B.T @ B
+    g = 2.0 * B.T @ c
+    H[:10 * n_b, :10 * n_b] += 2.0 * lam * np.eye(10 * n_b)
+    g[:10 * n_b] += 2.0 * lam * prior
     x_ls, *_ = np.linalg.lstsq(R, z, rcond=None)
-    v0 = np.concatenate([*start, x_ls[r:]])
-
-    def split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        parts = [theta_of(v[10 * j:10 * j + 10]) for j in range(n_b)]
-        child = np.concatenate([t for t, _ in parts])
-        jac = scipy.linalg.block_diag(*[J for _, J in parts])
-        return child, jac
-
-    def residual(v: np.ndarray) -> np.ndarray:
-        child, _ = split(v)
-        return np.concatenate([RE @ (child + rest) + R[:, r:] @ v[10 * n_b:] - z,
-                               sq * (child - prior)])
-
-    def jacobian(v: np.ndarray) -> np.ndarray:
-        _, jac = split(v)
-        top = np.hstack([RE @ jac, R[:, r:]])
-        bottom = np.hstack([sq * jac, np.zeros((10 * n_b, p - r))])
-        return np.vstack([top, bottom])
-
-    with np.errstate(over="ignore", invalid="ignore"):  # trial steps may overflow exp(α)
-        sol = scipy.optimize.least_squares(residual, v0, jac=jacobian, method="trf",
-                                           x_scale="jac", xtol=1e-12, ftol=1e-12,
-                                           gtol=1e-12, max_nfev=2000)
-    child, _ = split(sol.x)
-    theta = child + rest
-    x = np.concatenate([base.E @ theta, sol.x[10 * n_b:]])
+    start = np.concatenate([*(c10 if is_consistent(c10) else nearest_consistent(c10)
+                              for c10 in prior.reshape(n_b, 10)), x_ls[r:]])
     ls_cost = floor + float(np.sum((R @ x_ls - z) ** 2))
+    v, steps = constrained_quadratic(H, g, n_b, start, gap=1e-6 * max(ls_cost, 1e-300))
+    theta = v[:10 * n_b] + rest
+    x = np.concatenate([base.E @ theta, v[10 * n_b:]])
     fit_cost = floor + float(np.sum((R @ x - z) ** 2))
     if not np.all(np.isfinite(theta)):
         raise ConfigError("the consistent fit did not converge to finite parameters",
                           "identify")
-    return theta, x, fit_cost / max(ls_cost, 1e-300), int(sol.nfev)
+    return theta, x, fit_cost / max(ls_cost, 1e-300), steps
 
 
 def estimate(eq: Equations, base: BaseParameters, joint_names: tuple[str, ...], offset: bool,

@@ -26,7 +26,8 @@ from ..exceptions import ConfigError
 
 DEFAULT_CUTOFF = 10.0  # [Hz]
 DEFAULT_ORDER = 4
-EDGE_PERIODS = 2.0  # cut-off periods dropped at each end (filter transients)
+EDGE_PERIODS = 4.0  # cut-off periods dropped at each end (filter transients)
+PAD_PERIODS = 10.0  # cut-off periods of odd extension before filtering
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,10 @@ def low_pass(x: np.ndarray, fs: float, settings: FilterSettings) -> np.ndarray:
         raise ConfigError(f"the filter cut-off {settings.cutoff:g} Hz must be below half the "
                           f"sampling rate ({0.5 * fs:g} Hz)", "cutoff")
     sos = scipy.signal.butter(settings.order, settings.cutoff, fs=fs, output="sos")
-    return scipy.signal.sosfiltfilt(sos, x, axis=0)
+    # odd extension over PAD_PERIODS cut-off periods (scipy's default, 3 (2 n_sections + 1)
+    # samples, leaves transients of ~1/f_c at both ends)
+    pad = min(x.shape[0] - 1, int(PAD_PERIODS * fs / settings.cutoff))
+    return scipy.signal.sosfiltfilt(sos, x, axis=0, padlen=pad)
 
 
 def smooth(t: np.ndarray, q: np.ndarray, dq: np.ndarray | None, tau: np.ndarray,
