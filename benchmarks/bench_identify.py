@@ -1,7 +1,8 @@
 """``identify`` on 30 s of Panda data at 1 kHz (target: under 30 s on 2 cores).
 
 The log is the [plant] Panda (mass x1.2, 0.5 kg payload, b = 0.3, f_c = 0.5) driven along an
-random Fourier excitation (within the limits, not optimized): τ by the plant's inverse dynamics minus its friction, written as a CSV
+random Fourier excitation (within the limits, not optimized): τ by the plant's inverse
+dynamics minus its friction, written as a CSV
 (t, q.<joint>, tau.<joint>), so the benchmark needs no closed-loop run. Timed, minimum of
 ``--repeats``: the whole ``identify`` (read, filter, regressor, base parameters, weighted LS,
 consistent fit) and ``write_identification`` (URDF check, figure). The baseline, in the same

@@ -69,7 +69,8 @@ def free_space(robot: str, plant: dict, identified: str, duration: float) -> dic
 
 def base_errors(result, plant_model) -> tuple[float, float]:
     """Largest relative error of the base parameters with |beta| > 1e-3, and the largest
-    absolute error of the others."""
+    absolute error of the others.
+    """
     true = result.base.E @ standard_parameters(plant_model)
     est = result.estimate.x_ls[:result.base.count]
     big = np.abs(true) > 1e-3

@@ -41,7 +41,8 @@ def trajectory(twolink):
 def plant_csv(model, traj, path: Path, duration: float = 10.0, columns=None,
               noise: float = 0.0) -> Path:
     """A CSV log of the [plant] arm driven along ``traj``: τ by the plant's inverse dynamics
-    minus its friction (ideal sensing), sampled at RATE."""
+    minus its friction (ideal sensing), sampled at RATE.
+    """
     plant, friction = build_plant(model, PlantParams.from_mapping(PLANT))
     t = np.arange(int(duration * RATE) + 1) / RATE
     q, dq, ddq = traj.sample(t)
@@ -82,7 +83,8 @@ def test_base_parameters_reproduce_the_regressor(twolink, panda):
 
 def test_consistency_is_the_pseudo_inertia_and_the_fit_stays_inside():
     """J(θ) matches Pinocchio's; the barrier fit returns the unconstrained minimum when it is
-    consistent and a consistent body on the boundary's side when it is not."""
+    consistent and a consistent body on the boundary's side when it is not.
+    """
     rng = np.random.default_rng(1)
     theta = sum(pin.Inertia(float(m), rng.normal(size=3), np.zeros((3, 3)))
                 .toDynamicParameters() for m in rng.uniform(0.1, 2.0, 6))
@@ -216,3 +218,21 @@ def test_figaroh_finds_the_same_base_parameters(twolink, trajectory, tmp_path):
     theirs = W_b @ np.array(list(params.values()))
     # ours is weighted LS, FIGAROH's ordinary LS: on exact data both fit to ~1e-5 N m
     np.testing.assert_allclose(theirs, result.fit.predicted_ls.reshape(-1), atol=1e-4)
+
+
+def test_excite_writes_a_config_run_takes_as_is(tmp_path, capsys):
+    from arbitrary_time.cli import main
+    from arbitrary_time.config import load_config_file
+    from arbitrary_time.simulation import build_simulator
+
+    out = tmp_path / "excite"
+    assert main(["excite", "--robot", "twolink", "--duration", "20", "--period", "10",
+                 "--harmonics", "3", "--iterations", "2", "--out", str(out)]) == 0
+    assert "condition number" in capsys.readouterr().out
+    config = load_config_file(out / "config.toml")
+    assert config.reference == "csv" and config.environment == "none" and not config.admittance
+    simulator = build_simulator(config)
+    q_d, dq_d, _ = simulator.reference.sample(np.array([0.0, 10.0, 19.999]))
+    np.testing.assert_allclose(dq_d, 0.0, atol=1e-3)  # at rest at every period
+    assert main(["excite", "--robot", "twolink", "--duration", "15", "--period", "10",
+                 "--out", str(tmp_path / "x")]) == 3

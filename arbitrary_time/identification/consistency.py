@@ -47,7 +47,8 @@ def is_consistent(theta10: np.ndarray, rtol: float = 1e-12) -> bool:
 
 def nearest_consistent(theta10: np.ndarray, min_mass: float = 1e-3) -> np.ndarray:
     """A consistent θ close to theta10 (a strictly feasible start): J's eigenvalues raised to
-    a floor of 1e-4 of the largest, the mass at least ``min_mass`` [kg]."""
+    a floor of 1e-4 of the largest, the mass at least ``min_mass`` [kg].
+    """
     J = pseudo_inertia(theta10)
     w, V = np.linalg.eigh(0.5 * (J + J.T))
     w = np.maximum(w, 1e-4 * max(w[-1], min_mass))
@@ -59,7 +60,8 @@ def nearest_consistent(theta10: np.ndarray, min_mass: float = 1e-3) -> np.ndarra
 def _barrier(theta: np.ndarray, n_b: int,
              floor: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
     """(−Σ log det (J_j − floor_j 1), gradient, Hessian) over the bodies, None if some is not
-    ≻ 0."""
+    ≻ 0.
+    """
     value, grad, hess = 0.0, np.zeros(10 * n_b), np.zeros((10 * n_b, 10 * n_b))
     for j in range(n_b):
         J = pseudo_inertia(theta[10 * j:10 * j + 10]) - floor[j] * np.eye(4)
@@ -78,9 +80,10 @@ def _barrier(theta: np.ndarray, n_b: int,
 
 def constrained_quadratic(H: np.ndarray, g: np.ndarray, n_b: int, start: np.ndarray,
                           gap: float) -> tuple[np.ndarray, int]:
-    """argmin ½xᵀHx − gᵀx over J_j(x[10j:10j+10]) ⪰ MARGIN λ_max 1 for j < n_b (the other entries of x are
-    free), from a strictly feasible ``start``; stops when 4 n_b μ < ``gap`` (the excess of
-    q over its unconstrained minimum is then within ``gap`` of the constrained optimum's).
+    """argmin ½xᵀHx − gᵀx over J_j(x[10j:10j+10]) ⪰ MARGIN λ_max 1 for j < n_b (the other
+    entries of x are free), from a strictly feasible ``start``; stops when 4 n_b μ < ``gap``
+    (the excess of q over its unconstrained minimum is then within ``gap`` of the constrained
+    optimum's).
     Returns (x, Newton steps).
 
     Raises:

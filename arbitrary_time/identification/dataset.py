@@ -16,7 +16,8 @@ SAMPLES_PER_CUTOFF = 10.0  # automatic decimation keeps about this many samples 
 @dataclass(frozen=True)
 class Dataset:
     """t (N,) [s], q (N, nq), dq, ddq, tau (N, nv) [SI], the filtered Coulomb shape (N, nv)
-    and the decimation applied."""
+    and the decimation applied.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -40,7 +41,8 @@ def auto_decimation(sample_rate: float, cutoff: float) -> int:
 def prepare(recording: Recording, model: RobotModel, settings: FilterSettings,
             coulomb_velocity: float, decimation: int = 0) -> Dataset:
     """Filter and differentiate the recording, trim the edges, keep one sample in
-    ``decimation`` (0: :func:`auto_decimation`)."""
+    ``decimation`` (0: :func:`auto_decimation`).
+    """
     sm = smooth(recording.t, recording.theta, recording.dq, recording.tau, settings,
                 coulomb_velocity)
     rate = 1.0 / float(np.median(np.diff(recording.t)))

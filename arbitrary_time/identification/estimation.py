@@ -1,7 +1,8 @@
 r"""Weighted least squares of the base parameters and friction, then a physically consistent
 fit of every body.
 
-With the base regressor :math:`W_b` (the independent columns of Y) and the friction columns F, the equations
+With the base regressor :math:`W_b` (the independent columns of Y) and the friction columns F,
+the equations
 :math:`\tau = W_b\beta + F\,f` (one row per sample and joint) are solved
 
 1. by ordinary least squares, giving the residual standard deviation :math:`\sigma_i` of every
@@ -112,7 +113,7 @@ def consistent_fit(eq: Equations, base: BaseParameters, sigma: np.ndarray,
     z = Q.T @ yw
     floor = float(yw @ yw - z @ z)  # the part of ||y_w||^2 no x can explain
     n_b = base.E.shape[1] // 10
-    r, p = base.count, Aw.shape[1]
+    r = base.count
     lam = prior_weight * float(np.linalg.svd(R, compute_uv=False)[-1]) ** 2
     # x = (θ_child, f): residual B x - c with B = [R_r E, R_f], c = z - R_r E θ_rest
     B = np.hstack([R[:, :r] @ base.E, R[:, r:]])

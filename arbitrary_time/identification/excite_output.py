@@ -1,5 +1,6 @@
 """``atc-sim excite``'s folder: ``config.toml`` (a free-space run tracking the trajectory) and
-``excitation.csv`` (the joint reference it names, sampled every millisecond)."""
+``excitation.csv`` (the joint reference it names, sampled every millisecond).
+"""
 
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ def trajectory_csv(traj: FourierTrajectory, duration: float, joint_names: tuple[
 
 def excitation_config(base: SimulationConfig, duration: float) -> SimulationConfig:
     """``base`` (robot, lock, gravity ...) set to track the trajectory in free space: no
-    admittance, no contact, starting at rest on the trajectory."""
+    admittance, no contact, starting at rest on the trajectory.
+    """
     return base.replace(duration=duration, reference="csv",
                         reference_params={"path": TRAJECTORY_FILE}, environment="none",
                         environment_params={}, admittance=False, initial_offset=0.0,

@@ -52,7 +52,8 @@ class FilterSettings:
 @dataclass(frozen=True)
 class Smoothed:
     """Filtered signals on the kept samples: t (N,), q (N, nv), dq, ddq, tau [SI] and the
-    filtered Coulomb shape tanh(q̇_raw / v_s) (N, nv)."""
+    filtered Coulomb shape tanh(q̇_raw / v_s) (N, nv).
+    """
 
     t: np.ndarray
     q: np.ndarray

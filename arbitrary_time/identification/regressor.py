@@ -5,7 +5,8 @@ Per sample, Pinocchio's ``computeJointTorqueRegressor`` gives :math:`Y(q,\dot q,
 every moving body in its joint frame, ``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz,
 I_zz]`` (inertia about the joint origin). Friction adds per joint the columns of
 :math:`\tau = Y\theta - \tau_f`, i.e. :math:`+\dot q_i` (viscous b_i), :math:`+\tanh(\dot q_i /
-v_s)` (Coulomb f_c,i, filtered as the torque) and optionally :math:`+1` (offset o_i), see :mod:`.friction`.
+v_s)` (Coulomb f_c,i, filtered as the torque) and optionally :math:`+1` (offset o_i), see
+:mod:`.friction`.
 """
 
 from __future__ import annotations

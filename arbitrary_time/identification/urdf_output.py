@@ -50,12 +50,12 @@ def link_inertia(root: ET.Element, link: str) -> pin.Inertia:
                                   else "0 0 0").split()]
         mass_el, tensor_el = inertial.find("mass"), inertial.find("inertia")
         mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
-        I = np.zeros((3, 3))
+        tensor = np.zeros((3, 3))
         if tensor_el is not None:
             for key, i, j in _KEYS:
-                I[i, j] = I[j, i] = float(tensor_el.get(key, "0"))
+                tensor[i, j] = tensor[j, i] = float(tensor_el.get(key, "0"))
         R = pin.rpy.rpyToMatrix(*rpy)
-        return pin.Inertia(mass, xyz, R @ I @ R.T)
+        return pin.Inertia(mass, xyz, R @ tensor @ R.T)
     raise ConfigError(f"link {link!r} is not in the URDF", "model.urdf")
 
 
@@ -99,8 +99,9 @@ def identified_urdf(model: RobotModel, links: list[str], theta_child: np.ndarray
         ET.SubElement(inertial, "origin", xyz=" ".join(repr(float(v)) for v in inertia.lever),
                       rpy="0 0 0")
         ET.SubElement(inertial, "mass", value=repr(float(inertia.mass)))
-        I = np.asarray(inertia.inertia)
-        ET.SubElement(inertial, "inertia", {k: repr(float(I[i, j])) for k, i, j in _KEYS})
+        tensor = np.asarray(inertia.inertia)
+        ET.SubElement(inertial, "inertia",
+                      {k: repr(float(tensor[i, j])) for k, i, j in _KEYS})
         element.insert(0, inertial)
     if model.urdf_path is not None:
         _absolute_meshes(root, Path(model.urdf_path).parent)
