@@ -25,6 +25,7 @@ class Dataset:
     ddq: np.ndarray
     tau: np.ndarray
     coulomb: np.ndarray
+    usable: np.ndarray
     decimation: int
 
     @property
@@ -49,4 +50,5 @@ def prepare(recording: Recording, model: RobotModel, settings: FilterSettings,
     step = decimation or auto_decimation(rate, settings.cutoff)
     pick = slice(0, None, step)
     return Dataset(sm.t[pick], configurations(model, sm.q[pick]), sm.dq[pick], sm.ddq[pick],
-                   sm.tau[pick], sm.coulomb[pick], step)
+                   sm.tau[pick], sm.coulomb[pick],
+                   sm.usable[pick], step)

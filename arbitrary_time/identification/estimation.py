@@ -45,8 +45,9 @@ class Equations:
     A: np.ndarray
     y: np.ndarray
     joint: np.ndarray
-    Y: np.ndarray  # full inertial regressor (N nv, 10 n_b)
-    F: np.ndarray  # friction columns (N nv, k nv)
+    Y: np.ndarray  # full inertial regressor (rows, 10 n_b)
+    F: np.ndarray  # friction columns (rows, k nv)
+    rows: np.ndarray  # (N nv,) bool: which of the N nv equations are kept
 
 
 def equations(model: RobotModel, data: Dataset, base: BaseParameters,
@@ -56,7 +57,9 @@ def equations(model: RobotModel, data: Dataset, base: BaseParameters,
     F = friction_regressor(data.dq, data.coulomb, offset).reshape(len(Y), -1)
     A = np.hstack([Y[:, base.independent], F])
     joint = np.tile(np.arange(model.nv), data.n_samples)
-    return Equations(A, data.tau.reshape(-1), joint, Y, F)
+    rows = data.usable.reshape(-1)  # the rows away from velocity reversals
+    return Equations(A[rows], data.tau.reshape(-1)[rows], joint[rows], Y[rows], F[rows],
+                     rows)
 
 
 def condition_number(A: np.ndarray) -> float:
@@ -159,12 +162,14 @@ def friction_model(x: np.ndarray, base: BaseParameters, joint_names: tuple[str, 
 
 
 def predict(eq: Equations, x: np.ndarray, nv: int) -> np.ndarray:
-    """Predicted torque (N, nv) [N m] of parameters x = (β, f)."""
-    return (eq.A @ x).reshape(-1, nv)
+    """Predicted torque (N, nv) [N m] of parameters x = (β, f); NaN at the rows left out."""
+    out = np.full(eq.rows.size, np.nan)
+    out[eq.rows] = eq.A @ x
+    return out.reshape(-1, nv)
 
 
 def rms_per_joint(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
-    """sqrt(mean((τ - τ̂)^2)) per joint [N m]."""
-    return np.sqrt(np.mean((measured - predicted) ** 2, axis=0))
+    """sqrt(mean((τ - τ̂)^2)) per joint over the fitted rows [N m]."""
+    return np.sqrt(np.nanmean((measured - predicted) ** 2, axis=0))
 
 

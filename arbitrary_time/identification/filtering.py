@@ -13,7 +13,11 @@ The Coulomb term :math:`f_c\tanh(\dot q/v_s)` changes sign within milliseconds a
 reversal, so :math:`\ddot q` jumps there; the filtered :math:`\ddot q` spreads that jump over
 the filter's response, and so must the regressor: its Coulomb column is the *filtered*
 :math:`\tanh(\dot q_{raw}/v_s)` (raw: the recorded q̇, else the central difference of the raw
-q), not the tanh of the filtered velocity.
+q), not the tanh of the filtered velocity. Where a joint's velocity reverses, the arm may
+stick (stiction; a stiff tanh the plant integrates only approximately), which no smooth model
+fits: the rows of that joint within ``reversal_window`` of a reversal, or while it moves slower
+than LOW_SPEED_FACTOR v_s (creeping against Coulomb friction), are left out of the fit
+(:attr:`Smoothed.usable`).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ DEFAULT_CUTOFF = 10.0  # [Hz]
 DEFAULT_ORDER = 4
 EDGE_PERIODS = 4.0  # cut-off periods dropped at each end (filter transients)
 PAD_PERIODS = 10.0  # cut-off periods of odd extension before filtering
+REVERSAL_WINDOW = 0.1  # [s] rows left out on each side of a joint's velocity reversal
+LOW_SPEED_FACTOR = 20.0  # rows of a joint slower than this many v_s are left out (creep)
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,7 @@ class FilterSettings:
 
     cutoff: float = DEFAULT_CUTOFF
     order: int = DEFAULT_ORDER
+    reversal_window: float = REVERSAL_WINDOW
 
     @property
     def edge(self) -> float:
@@ -46,7 +53,8 @@ class FilterSettings:
         """As recorded in identification.json."""
         return {"kind": "butterworth, zero-phase (sosfiltfilt)", "cutoff_hz": self.cutoff,
                 "order": self.order, "derivatives": "central differences (numpy.gradient)",
-                "edge_trimmed_s": self.edge}
+                "edge_trimmed_s": self.edge,
+                "rows_left_out_at_velocity_reversals_s": self.reversal_window}
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,7 @@ class Smoothed:
     ddq: np.ndarray
     tau: np.ndarray
     coulomb: np.ndarray
+    usable: np.ndarray  # (N, nv) bool: joint i's row at sample k is fitted
 
 
 def low_pass(x: np.ndarray, fs: float, settings: FilterSettings) -> np.ndarray:
@@ -91,5 +100,21 @@ def smooth(t: np.ndarray, q: np.ndarray, dq: np.ndarray | None, tau: np.ndarray,
     tauf = low_pass(tau, fs, settings)
     raw = dq if dq is not None else np.gradient(q, dt, axis=0)
     coulomb = low_pass(np.tanh(raw / coulomb_velocity), fs, settings)
+    usable = _away_from_reversals(t, dqf, settings.reversal_window) & \
+        (np.abs(raw) > LOW_SPEED_FACTOR * coulomb_velocity)
     keep = (t >= t[0] + settings.edge) & (t <= t[-1] - settings.edge)
-    return Smoothed(t[keep], qf[keep], dqf[keep], ddqf[keep], tauf[keep], coulomb[keep])
+    return Smoothed(t[keep], qf[keep], dqf[keep], ddqf[keep], tauf[keep], coulomb[keep],
+                    usable[keep])
+
+
+def _away_from_reversals(t: np.ndarray, dq: np.ndarray, window: float) -> np.ndarray:
+    """(N, nv) True where joint i's velocity does not change sign within ``window`` [s]."""
+    usable = np.ones(dq.shape, dtype=bool)
+    for i in range(dq.shape[1]):
+        flips = t[1:][np.sign(dq[1:, i]) != np.sign(dq[:-1, i])]
+        if flips.size:
+            nearest = np.searchsorted(flips, t)
+            before = np.abs(t - flips[np.maximum(nearest - 1, 0)])
+            after = np.abs(flips[np.minimum(nearest, flips.size - 1)] - t)
+            usable[:, i] = np.minimum(before, after) > window
+    return usable

@@ -6,10 +6,17 @@ The observer and the controller use ``DIR/model.urdf`` as their model and its fr
 q_k)`, and the observer, whose model is then :math:`M\ddot q + C\dot q + G = \tau + \hat\tau_f +
 \tau_{ext}`, receives :math:`\tau + \hat\tau_f(\dot q_k)` (= τ_c unless saturated). The arm
 itself stays what ``[plant]`` says.
+
+The compensated Coulomb term is smoothed over at least COMPENSATION_VELOCITY: its slope
+:math:`f_c / v_s` at rest acts as a negative damping evaluated once per control period, and
+with the plant's v_s = 1e-3 rad/s, f_c = 0.5 N m and h = 1e-4 s it exceeds what a light wrist
+joint (I ≈ 0.01 kg m², h f_c / (v_s I) = 5) can take; the friction left near a velocity
+reversal, :math:`f_c(\tanh(\dot q/v_s) - \tanh(\dot q/v_c))`, is seen by the observer.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +26,8 @@ from ..exceptions import ConfigError
 from ..model import RobotModel, load_robot
 from .friction import FRICTION_FILE, FrictionModel, read_friction
 from .outputs import URDF_FILE
+
+COMPENSATION_VELOCITY = 0.01  # [rad/s] smallest smoothing of the compensated Coulomb term
 
 
 def load_identified(folder: str | Path, robot: RobotModel) -> tuple[RobotModel, FrictionModel]:
@@ -45,7 +54,8 @@ class FrictionCompensation:
     """The two steps of the module docstring, on the simulator's buffers."""
 
     def __init__(self, friction: FrictionModel) -> None:
-        self.friction = friction
+        self.friction = dataclasses.replace(
+            friction, coulomb_velocity=max(friction.coulomb_velocity, COMPENSATION_VELOCITY))
         self.estimate = np.zeros(len(friction.joint_names))
         self.model_torque = np.zeros(len(friction.joint_names))
 
