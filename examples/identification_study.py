@@ -91,7 +91,7 @@ def figaroh_row(result) -> str:
     dec = QRDecomposer()
     W_b, params = dec.decompose_with_pivoting(eq.y, W, names)
     phi = np.array(list(params.values()))
-    ours = result.fit.predicted_ls.reshape(-1)
+    ours = result.fit.predicted_ls.reshape(-1)[eq.rows]
     theirs = W_b @ phi
     return (f"FIGAROH {getattr(__import__('figaroh'), '__version__', '?')}: "
             f"{len(phi)} base parameters (ours: {result.base.count} + "

@@ -217,7 +217,7 @@ def test_figaroh_finds_the_same_base_parameters(twolink, trajectory, tmp_path):
     assert len(params) == len(result.estimate.names)
     theirs = W_b @ np.array(list(params.values()))
     # ours is weighted LS, FIGAROH's ordinary LS: on exact data both fit to ~1e-5 N m
-    np.testing.assert_allclose(theirs, result.fit.predicted_ls.reshape(-1), atol=1e-4)
+    np.testing.assert_allclose(theirs, result.fit.predicted_ls.reshape(-1)[eq.rows], atol=1e-4)
 
 
 def test_excite_writes_a_config_run_takes_as_is(tmp_path, capsys):
