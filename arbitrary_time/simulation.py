@@ -277,7 +277,7 @@ class Simulator:
                     adm_step(q_d[j], dq_d[j], ddq_d[j], tau_ext_hat)
                 ctrl_step(q_meas, dq_meas, q_r, dq_r, ddq_r, tau_ext_hat, M, C, G)
                 if comp is not None:
-                    comp.compensate(tau, dq_meas)
+                    comp.compensate(tau, dq_meas, dq_r)
                 if limit is not None:
                     hit = _saturate(tau, limit)
                     saturated += hit

@@ -1,22 +1,21 @@
 r"""The identified model in the loop (``atc-sim run --identified DIR``).
 
 The observer and the controller use ``DIR/model.urdf`` as their model and its friction
-:math:`\hat\tau_f(\dot q)` (``DIR/friction.toml``) is compensated: the controller's torque
-:math:`\tau_c` (for the rigid-body model) is applied as :math:`\tau = \tau_c - \hat\tau_f(\dot
-q_k)`, and the observer, whose model is then :math:`M\ddot q + C\dot q + G = \tau + \hat\tau_f +
-\tau_{ext}`, receives :math:`\tau + \hat\tau_f(\dot q_k)` (= τ_c unless saturated). The arm
-itself stays what ``[plant]`` says.
-
-The compensated Coulomb term is smoothed over at least COMPENSATION_VELOCITY: its slope
-:math:`f_c / v_s` at rest acts as a negative damping evaluated once per control period, and
-with the plant's v_s = 1e-3 rad/s, f_c = 0.5 N m and h = 1e-4 s it exceeds what a light wrist
-joint (I ≈ 0.01 kg m², h f_c / (v_s I) = 5) can take; the friction left near a velocity
-reversal, :math:`f_c(\tanh(\dot q/v_s) - \tanh(\dot q/v_c))`, is seen by the observer.
+:math:`\hat\tau_f(\dot q) = -\hat b\dot q - \hat f_c\tanh(\dot q/v_s)` (``DIR/friction.toml``)
+is compensated. The controller's torque :math:`\tau_c` (for the rigid-body model) is applied
+as :math:`\tau = \tau_c + \hat b\dot q_k + \hat f_c\tanh(\dot q_{r,k}/v_s) + \hat o`: the
+Coulomb part in the direction of the reference velocity :math:`\dot q_r` (feedforward). With
+the measured velocity instead, its slope :math:`f_c/v_s` at rest is a negative damping
+evaluated once per period (h f_c/(v_s I) = 5 on Panda's wrist at h = 1e-4 s), and smoothing it
+enough lets a joint stick near a reversal with too little compensation: measured on the Panda
+free-space run, e1 0.07 rad at v_c = 0.01 rad/s; with q̇_r, 3e-6 rad after 3 s.
+The observer, whose model is :math:`M\ddot q + C\dot q + G = \tau + \tau_f + \tau_{ext}`,
+receives :math:`\tau + \hat\tau_f(\dot q_k)`, the identified friction at the measured
+velocity. The arm itself stays what ``[plant]`` says.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +25,6 @@ from ..exceptions import ConfigError
 from ..model import RobotModel, load_robot
 from .friction import FRICTION_FILE, FrictionModel, read_friction
 from .outputs import URDF_FILE
-
-COMPENSATION_VELOCITY = 0.01  # [rad/s] smallest smoothing of the compensated Coulomb term
 
 
 def load_identified(folder: str | Path, robot: RobotModel) -> tuple[RobotModel, FrictionModel]:
@@ -54,18 +51,18 @@ class FrictionCompensation:
     """The two steps of the module docstring, on the simulator's buffers."""
 
     def __init__(self, friction: FrictionModel) -> None:
-        self.friction = dataclasses.replace(
-            friction, coulomb_velocity=max(friction.coulomb_velocity, COMPENSATION_VELOCITY))
+        self.friction = friction
         self.estimate = np.zeros(len(friction.joint_names))
         self.model_torque = np.zeros(len(friction.joint_names))
 
-    def compensate(self, tau: np.ndarray, dq: np.ndarray) -> None:
-        """τ ← τ_c − τ̂_f(q̇) in place."""
-        self.estimate[:] = self.friction.torque(dq)
-        tau -= self.estimate
+    def compensate(self, tau: np.ndarray, dq: np.ndarray, dq_r: np.ndarray) -> None:
+        """τ ← τ_c + b̂ q̇ + f̂_c tanh(q̇_r / v_s) + ô in place; keeps τ̂_f(q̇) for the observer."""
+        f = self.friction
+        tau += f.viscous * dq + f.coulomb * np.tanh(dq_r / f.coulomb_velocity) + f.offset
+        self.estimate[:] = f.torque(dq)
 
     def observed(self, tau: np.ndarray) -> None:
-        """The observer's input of the next step: the applied τ + τ̂_f."""
+        """The observer's input of the next step: the applied τ + τ̂_f(q̇)."""
         self.model_torque[:] = tau + self.estimate
 
     def metadata(self, folder: str, model: RobotModel) -> dict[str, Any]:
