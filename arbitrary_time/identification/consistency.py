@@ -57,6 +57,16 @@ def nearest_consistent(theta10: np.ndarray, min_mass: float = 1e-3) -> np.ndarra
     return np.asarray(pin.PseudoInertia.FromMatrix(J).toDynamicParameters())
 
 
+def _barrier_value(theta: np.ndarray, n_b: int, floor: np.ndarray) -> float | None:
+    """−Σ log det (J_j − floor_j 1) alone (the line search's), None if some is not ≻ 0."""
+    J = np.tensordot(theta.reshape(n_b, 10), BASIS, axes=1) - floor[:, None, None] * np.eye(4)
+    try:
+        L = np.linalg.cholesky(J)
+    except np.linalg.LinAlgError:
+        return None
+    return -2.0 * float(np.sum(np.log(np.diagonal(L, axis1=1, axis2=2))))
+
+
 def _barrier(theta: np.ndarray, n_b: int,
              floor: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
     """(−Σ log det (J_j − floor_j 1), gradient, Hessian) over the bodies, None if some is not
@@ -104,8 +114,8 @@ def constrained_quadratic(H: np.ndarray, g: np.ndarray, n_b: int, start: np.ndar
         return 0.5 * float(d @ H @ d)
 
     def objective(v: np.ndarray, mu: float) -> float | None:
-        b = _barrier(v[:nt], n_b, floor)
-        return None if b is None else excess(v) + mu * b[0]
+        b = _barrier_value(v[:nt], n_b, floor)
+        return None if b is None else excess(v) + mu * b
 
     mu = max(excess(x), 1e-300) / (4 * n_b)
     steps = 0

@@ -36,7 +36,7 @@ class Dataset:
 
 def auto_decimation(sample_rate: float, cutoff: float) -> int:
     """Keep one sample in round(f_s / (SAMPLES_PER_CUTOFF f_c)) (at least 1)."""
-    return max(1, int(sample_rate / (SAMPLES_PER_CUTOFF * cutoff)))
+    return max(1, int(round(sample_rate / (SAMPLES_PER_CUTOFF * cutoff))))
 
 
 def prepare(recording: Recording, model: RobotModel, settings: FilterSettings,
