@@ -236,3 +236,28 @@ def test_excite_writes_a_config_run_takes_as_is(tmp_path, capsys):
     np.testing.assert_allclose(dq_d, 0.0, atol=1e-3)  # at rest at every period
     assert main(["excite", "--robot", "twolink", "--duration", "15", "--period", "10",
                  "--out", str(tmp_path / "x")]) == 3
+
+
+@pytest.mark.slow
+def test_closed_loop_run_folder_recovers_the_plant(twolink, trajectory, tmp_path):
+    """The whole chain on the simulator: excite -> run (plant mismatch) -> identify the run
+    folder: every base parameter within 1 %, b and f_c within 1 %."""
+    from arbitrary_time.config import SimulationConfig, load_config_file
+    from arbitrary_time.identification.excite_output import (
+        excitation_config,
+        write_excitation,
+    )
+    from arbitrary_time.simulation import simulate
+
+    folder = tmp_path / "excite"
+    write_excitation(folder, excitation_config(SimulationConfig(robot="twolink"), 10.0),
+                     trajectory[0], twolink.joint_names)
+    config = load_config_file(folder / "config.toml").replace(plant=PLANT)
+    simulate(config).save(tmp_path / "run")
+    result = identify(twolink, tmp_path / "run")
+    true = true_base(twolink, result)
+    est = result.estimate.x_ls[:result.base.count]
+    big = np.abs(true) > 1e-6
+    assert np.all(np.abs(est[big] - true[big]) <= 0.01 * np.abs(true[big]))
+    np.testing.assert_allclose(result.friction.viscous, 0.3, rtol=0.01)
+    np.testing.assert_allclose(result.friction.coulomb, 0.5, rtol=0.01)
