@@ -241,7 +241,8 @@ def test_excite_writes_a_config_run_takes_as_is(tmp_path, capsys):
 @pytest.mark.slow
 def test_closed_loop_run_folder_recovers_the_plant(twolink, trajectory, tmp_path):
     """The whole chain on the simulator: excite -> run (plant mismatch) -> identify the run
-    folder: every base parameter within 1 %, b and f_c within 1 %."""
+    folder: every base parameter within 1 %, b and f_c within 1 %.
+    """
     from arbitrary_time.config import SimulationConfig, load_config_file
     from arbitrary_time.identification.excite_output import (
         excitation_config,
