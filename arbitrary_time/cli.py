@@ -180,6 +180,18 @@ def _add_study_parser(sub: Any, formatter: type) -> None:
     command.add_parser(sub, formatter, _add_robot_args)
 
 
+def _add_excite_parser(sub: Any, formatter: type) -> None:
+    from .identification import command
+
+    command.add_excite_parser(sub, formatter, _add_robot_args)
+
+
+def _add_identify_parser(sub: Any, formatter: type) -> None:
+    from .identification import command
+
+    command.add_identify_parser(sub, formatter, _add_robot_args)
+
+
 def _add_replay_parser(sub: Any, formatter: type) -> None:
     replay = sub.add_parser("replay", formatter_class=formatter, help=COMMANDS["replay"].help)
     replay.add_argument("directory", metavar="DIR", help="a run's output folder")
@@ -597,6 +609,11 @@ COMMANDS: dict[str, Command] = {
     "certify": Command("settling-time certificate over many random starts",
                        "arbitrary_time.sweep.command:add_certify_parser",
                        "arbitrary_time.sweep.command:cmd_certify"),
+    "excite": Command("an exciting trajectory for identification", _add_excite_parser,
+                      "arbitrary_time.identification.command:cmd_excite"),
+    "identify": Command("identify base parameters and friction from a recording",
+                        _add_identify_parser,
+                        "arbitrary_time.identification.command:cmd_identify"),
 }
 """Every subcommand, in the order ``--help`` lists them; adding one is one entry here."""
 

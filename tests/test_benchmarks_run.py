@@ -30,6 +30,7 @@ TINY = {
     "bench_taskspace.py": ["--repeats", "1", "--duration", "0.01"],
     "bench_presets.py": ["--repeats", "1", "--duration", "0.01"],
     "bench_mujoco.py": ["--repeats", "1", "--duration", "0.01"],
+    "bench_identify.py": ["--repeats", "1", "--duration", "3"],
 }
 
 
