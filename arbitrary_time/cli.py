@@ -125,6 +125,15 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                         "URDF's path> for a URDF file)")
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    add_allow_functions(p)
+
+
+def add_allow_functions(p: argparse.ArgumentParser) -> None:
+    """``--allow-functions``: a configuration's ``function = "module:name"`` may be imported."""
+    p.add_argument("--allow-functions", action="store_true",
+                   help="let the configuration import and run the Python functions it names "
+                        "(function = 'module:name'); without it such a configuration is "
+                        "refused. The working folder is not searched: use PYTHONPATH")
 
 
 def _config_fields() -> list[str]:
@@ -530,6 +539,10 @@ def _main(argv: list[str]) -> int:
 
                 print(f"atc-sim (arbitrary-time) {__version__}")
                 return EXIT_OK
+            if getattr(args, "allow_functions", False):
+                from .user_functions import allow_imports
+
+                allow_imports()
             return COMMANDS[args.command](args)
     except ArbitraryTimeError as exc:
         if debug:

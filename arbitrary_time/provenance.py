@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import json
 import subprocess
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .exceptions import ArbitraryTimeError
+from .files import read_text_bounded
+
 BUILD_INFO = "_build_info.json"
+MAX_BUILD_INFO = 2**16  # [bytes]
 
 
 def _git(root: Path, *args: str) -> str | None:
@@ -48,9 +51,10 @@ def provenance() -> dict[str, Any]:
     if live is not None:
         return {**live, "source": "checkout"}
     try:
-        text = resources.files(__package__).joinpath(BUILD_INFO).read_text(encoding="utf-8")
+        text = read_text_bounded(Path(__file__).resolve().parent / BUILD_INFO, MAX_BUILD_INFO,
+                                 BUILD_INFO)
         recorded = json.loads(text)
-    except (OSError, ValueError):
+    except (ArbitraryTimeError, ValueError):
         recorded = {}
     if isinstance(recorded, dict) and isinstance(recorded.get("git_revision"), str):
         return {"git_revision": recorded["git_revision"], "dirty": recorded.get("dirty"),

@@ -167,6 +167,11 @@ class Simulator:
                            friction)
 
     @property
+    def recorded_names(self) -> list[str]:
+        """The arrays a run records besides ``t``."""
+        return [name for sig in self._recorded for name in sig.recorded]
+
+    @property
     def n_records(self) -> int:
         """Samples the run records: one every ``record_every`` control steps."""
         return (self.n_steps + self.record_every - 1) // self.record_every

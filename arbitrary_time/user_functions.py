@@ -18,12 +18,26 @@ file or on the command line, name it by import path: ``environment = "function"`
 function=my_module:my_force``). A function passed directly is recorded by the same import
 path; a lambda or a local function cannot be re-imported, so such a run's ``config.toml``
 does not reproduce it (its metadata says so).
+
+A configuration naming a function is code: importing the module runs it. So an import path
+is only followed when the user has said so for this process: ``--allow-functions`` on the
+command line, or :func:`allow_imports` (a context manager, or call it once) in Python. A file
+alone (a TOML, a saved ``config.toml``, a sweep spec) never imports anything (the example
+functions of this module, :data:`SHIPPED_FUNCTIONS`, excepted). ``python -m
+arbitrary_time`` does not search the working folder (the module form puts it first on
+``sys.path``): put your module on ``PYTHONPATH`` (e.g. ``PYTHONPATH=.``) to name it.
+
+Any failure of the import or of the probe call (an exception, ``SystemExit``, a function that
+reads the terminal) is a :class:`~arbitrary_time.exceptions.ConfigError` naming the function.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
-from typing import Any, Callable
+import io
+import sys
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -35,6 +49,31 @@ from .references import REFERENCES, Reference
 
 TorqueFunction = Callable[[float, np.ndarray, np.ndarray], Any]
 ReferenceFunction = Callable[[float], tuple[Any, Any, Any]]
+ALLOW_FLAG = "--allow-functions"
+_ALLOWED = [False]  # whether import paths may be followed in this process
+
+
+@contextlib.contextmanager
+def _allowing(previous: bool) -> Iterator[None]:
+    try:
+        yield
+    finally:
+        _ALLOWED[0] = previous
+
+
+def allow_imports(allowed: bool = True) -> contextlib.AbstractContextManager[None]:
+    """Let configurations of this process import the functions they name (or forbid it).
+
+    Takes effect at once; used as ``with allow_imports(): ...`` the previous setting comes
+    back when the block ends. The command line calls it for ``--allow-functions``.
+    """
+    previous, _ALLOWED[0] = _ALLOWED[0], bool(allowed)
+    return _allowing(previous)
+
+
+def imports_allowed() -> bool:
+    """Whether import paths of user functions may be followed in this process."""
+    return _ALLOWED[0]
 
 
 def import_path(fn: Callable[..., Any]) -> str:
@@ -43,31 +82,84 @@ def import_path(fn: Callable[..., Any]) -> str:
 
 
 def reimportable(fn: Callable[..., Any]) -> bool:
-    """Whether ``load_function(import_path(fn))`` gives ``fn`` back."""
+    """Whether ``load_function(import_path(fn))`` would give ``fn`` back (looked up in the
+    modules already imported; nothing is imported).
+    """
+    module_name, _, attr = import_path(fn).partition(":")
+    obj: Any = sys.modules.get(module_name)
     try:
-        return load_function(import_path(fn), "function") is fn
-    except ConfigError:
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except AttributeError:
         return False
+    return obj is fn
 
 
 def load_function(path: str, owner: str) -> Callable[..., Any]:
     """The function named ``module:name`` (``name`` may be dotted, e.g. ``Class.method``).
 
     Raises:
-        ConfigError: malformed path, module not importable, name missing or not callable.
+        ConfigError: imports are not allowed (:func:`allow_imports`), malformed path, the
+            import fails in any way (an exception or ``SystemExit``), the name is missing or
+            not callable.
     """
     module_name, sep, attr = path.partition(":")
     if not sep or not module_name or not attr:
         raise ConfigError(f"function {path!r} must be written 'module:name'", owner)
+    if not imports_allowed() and path not in SHIPPED_FUNCTIONS:
+        raise ConfigError(f"function {path!r} would import and run code named by a "
+                          f"configuration; allow it with {ALLOW_FLAG} (or, in Python, "
+                          f"arbitrary_time.user_functions.allow_imports(), or pass the "
+                          f"function itself)", owner)
     try:
-        obj: Any = importlib.import_module(module_name)
+        with _no_terminal():
+            obj: Any = importlib.import_module(module_name)
         for part in attr.split("."):
             obj = getattr(obj, part)
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"cannot import {path!r}: {exc}", owner) from None
+    except (Exception, SystemExit) as exc:
+        raise ConfigError(f"cannot import {path!r}: {_failure(exc)}", owner) from None
     if not callable(obj):
         raise ConfigError(f"{path!r} is not callable", owner)
     return obj
+
+
+def _failure(exc: BaseException) -> str:
+    """One line naming an exception raised by user code."""
+    if isinstance(exc, SystemExit):
+        return f"it exited (SystemExit {exc.code!r})"
+    return f"{type(exc).__name__}: {exc}"[:300]
+
+
+@contextlib.contextmanager
+def _no_terminal() -> Iterator[None]:
+    """User code runs with an empty standard input, so reading it ends at once (EOFError)
+    instead of waiting for a terminal.
+    """
+    saved = sys.stdin
+    sys.stdin = io.StringIO()
+    try:
+        yield
+    finally:
+        sys.stdin = saved
+
+
+def probe(fn: Callable[..., Any], args: tuple, where: str) -> Any:
+    """``fn(*args)``, the probe call of a block; any failure (an exception, ``SystemExit``,
+    reading standard input) is a ConfigError naming the function.
+    """
+    try:
+        with _no_terminal():
+            return fn(*args)
+    except ConfigError:
+        raise
+    except (Exception, SystemExit) as exc:
+        raise ConfigError(f"the function failed on its probe call: {_failure(exc)}", where) \
+            from None
+
+
+SHIPPED_FUNCTIONS = frozenset({"arbitrary_time.user_functions:viscous_medium"})
+"""The example functions of this module, named without ``--allow-functions`` (the toolkit's
+own code, imported already)."""
 
 
 def _with_function(params: Any, fn: Callable[..., Any]) -> dict[str, Any]:
@@ -98,7 +190,7 @@ def _vector(value: Any, n: int, what: str, owner: str, t: float,
     """``value`` as a float vector of n entries (finite if ``finite``), or a ConfigError."""
     try:
         x = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except Exception:  # user code's objects may raise anything here
         raise ConfigError(f"{what} at t = {t:g} s is {value!r}, not {n} numbers", owner) \
             from None
     if x.shape != (n,):
@@ -143,7 +235,8 @@ class FunctionTorque(Environment):
         super().__init__(model, params)
         self.fn, self._where = _resolve(self, fn, "environment")
         zero = np.zeros(model.nv)
-        _vector(self.fn(0.0, model.home(), zero.copy()), self.nv, "tau_ext", self._where, 0.0)
+        value = probe(self.fn, (0.0, model.home(), zero.copy()), self._where)
+        _vector(value, self.nv, "tau_ext", self._where, 0.0)
 
     def torque(self, t, q, dq, out) -> None:
         """Call the function (on copies of q, q̇); a non-finite value is left to the
@@ -173,7 +266,7 @@ class FunctionReference(Reference):
             params = _with_function(params, fn)
         super().__init__(model, params)
         self.fn, self._where = _resolve(self, fn, "reference")
-        self.joint_coordinates(np.zeros(1))  # probe: fail early
+        probe(self.joint_coordinates, (np.zeros(1),), self._where)  # fail early
 
     def joint_coordinates(self, t):
         n = self.nv

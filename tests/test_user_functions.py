@@ -9,7 +9,7 @@ import arbitrary_time as at
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.exceptions import ConfigError, SimulationDiverged
 from arbitrary_time.simulation import simulate
-from arbitrary_time.user_functions import load_function
+from arbitrary_time.user_functions import allow_imports, load_function
 
 
 def sine_push(t, q, dq):
@@ -43,7 +43,8 @@ def test_a_function_is_the_reference(twolink):
 def test_the_import_path_form_reproduces_the_run(twolink):
     direct = simulate(SimulationConfig(duration=0.1), model=twolink, environment=sine_push,
                       reference=slow_wave)
-    again = simulate(SimulationConfig.from_mapping(direct.metadata["config"]), model=twolink)
+    with allow_imports():
+        again = simulate(SimulationConfig.from_mapping(direct.metadata["config"]), model=twolink)
     for key in direct.keys():
         np.testing.assert_array_equal(direct[key], again[key], err_msg=key)
 
@@ -91,7 +92,7 @@ def test_a_torque_that_blows_up_mid_run_stops_as_diverged(twolink):
     ("no_colon", "must be written 'module:name'"), ("no_such_module_xyz:f", "cannot import"),
     ("math:no_such_name", "cannot import"), ("math:pi", "not callable")])
 def test_bad_import_paths(path, message):
-    with pytest.raises(ConfigError, match=message):
+    with allow_imports(), pytest.raises(ConfigError, match=message):
         load_function(path, "environment.function")
 
 

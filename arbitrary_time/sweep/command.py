@@ -24,6 +24,10 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
                    help="also redo stored runs that diverged or failed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.add_argument("--allow-functions", action="store_true",
+                   help="let the spec import and run the Python functions it names "
+                        "(function = 'module:name'); without it such a spec is refused. The "
+                        "working folder is not searched: use PYTHONPATH")
 
 
 def add_sweep_parser(sub: Any, formatter: type) -> None:

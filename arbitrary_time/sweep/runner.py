@@ -68,9 +68,14 @@ class SweepReport:
 
 
 def tasks_for(spec: SweepSpec) -> list[RunTask]:
-    """One task per point of the spec."""
-    return [RunTask(run_id(p.config), p.index, dict(p.values), p.config.to_dict(), spec.keep)
-            for p in spec.points]
+    """One task per point of the spec (allowed to import user functions when this process
+    is, see :func:`arbitrary_time.user_functions.allow_imports`).
+    """
+    from ..user_functions import imports_allowed
+
+    allowed = imports_allowed()
+    return [RunTask(p.run_id or run_id(p.config), p.index, dict(p.values), p.config.to_dict(),
+                    spec.keep, allowed) for p in spec.points]
 
 
 def pending(tasks: Sequence[RunTask], runs_dir: Path,

@@ -63,6 +63,8 @@ class RunTask:
         values: the axis values of this run.
         config: the configuration as :meth:`SimulationConfig.to_dict`.
         keep: arrays to send back; () sends every recorded array.
+        allow_functions: the configuration may import the function it names (the sweep's
+            ``--allow-functions``, carried to workers in other processes).
     """
 
     run_id: str
@@ -70,6 +72,7 @@ class RunTask:
     values: Mapping[str, Any]
     config: Mapping[str, Any]
     keep: tuple[str, ...] = ()
+    allow_functions: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,12 +123,14 @@ def execute_run(task: RunTask, progress: Any = None) -> RunOutcome:
     ends the sweep. An interrupt is not an outcome and propagates.
     """
     from ..simulation import simulate
+    from ..user_functions import allow_imports
 
     start = time.perf_counter()
     result, error, status = None, "", "completed"
     try:
         config = SimulationConfig.from_mapping(task.config)
-        result = simulate(config, model=_model(config), progress=progress)
+        with allow_imports(task.allow_functions):
+            result = simulate(config, model=_model(config), progress=progress)
     except SimulationDiverged as exc:
         result, error, status = exc.result, str(exc), "diverged"
     except SimulationInterrupted:

@@ -33,8 +33,11 @@ without changes here. Every run's configuration is built and validated before an
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import hashlib
 import itertools
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -44,11 +47,15 @@ import numpy as np
 
 from ..config import SimulationConfig, config_from_table, load_config_file
 from ..exceptions import ArbitraryTimeError, ConfigError
+from ..files import read_bytes_bounded
 
 SAMPLERS = ("uniform", "latin_hypercube")
 JOINT_LIMITS = "joint_limits"
 UNBOUNDED_RANGE = (-math.pi, math.pi)  # [rad] used for joints without finite limits
 MAX_RUNS = 1_000_000
+MAX_SPEC_BYTES = 2**20
+MAX_SAMPLE_VALUES = 50_000_000  # numbers drawn by one sample axis
+VALIDATION_BAR = 2000  # runs from which validating draws a progress bar
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,6 +86,7 @@ class Point:
     index: int
     values: Mapping[str, Any]
     config: SimulationConfig
+    run_id: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +100,9 @@ class SweepSpec:
         keep: arrays stored per run; () stores every recorded array.
         points: every run, in order.
         source: the spec file, or "".
+        identity: digest of what the spec asks for apart from a sample axis's count (the
+            first N samples are the same for any count), naming a sweep folder's owner.
+        text: the spec file's bytes (copied beside the runs), or b"".
     """
 
     name: str
@@ -100,6 +111,8 @@ class SweepSpec:
     keep: tuple[str, ...]
     points: tuple[Point, ...]
     source: str = ""
+    identity: str = ""
+    text: bytes = b""
 
     @property
     def axis_keys(self) -> list[str]:
@@ -116,24 +129,45 @@ def load_spec(path: str | Path) -> SweepSpec:
             configuration is invalid (naming the run and the key).
     """
     path = Path(path)
+    data, raw = read_spec_file(path)
+    return parse_spec_file(data, path, raw)
+
+
+def read_spec_file(path: Path) -> tuple[dict[str, Any], bytes]:
+    """(the tables, the bytes) of a spec file, read through the toolkit's bounded reader
+    (a regular file of at most :data:`MAX_SPEC_BYTES`).
+
+    Raises:
+        ConfigError: not a regular file (FIFO, device, folder), too large, unreadable, not
+            UTF-8 or not TOML.
+    """
+    raw = read_bytes_bounded(path, MAX_SPEC_BYTES, "sweep spec", ConfigError)
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read the sweep spec: {exc.strerror}", str(path)) from exc
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8")), raw
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"invalid sweep spec: {exc}", str(path)) from exc
+    except RecursionError:
+        raise ConfigError("invalid sweep spec: nested too deeply", str(path)) from None
+
+
+def parse_spec_file(data: Mapping[str, Any], path: Path, raw: bytes,
+                    progress: bool = False) -> SweepSpec:
+    """:func:`parse_spec` of a file's tables, errors naming the file."""
     try:
-        return parse_spec(data, folder=path.parent, source=str(path))
+        spec = parse_spec(data, folder=path.parent, source=str(path), progress=progress)
     except ConfigError as exc:
         raise ConfigError(exc.what, f"{path}: {exc.where}" if exc.where else str(path)) \
             from None
+    return dataclasses.replace(spec, text=raw)
 
 
 def parse_spec(data: Mapping[str, Any], folder: Path | None = None,
-               source: str = "") -> SweepSpec:
-    """Validate a spec given as a dict (the TOML file's tables); see the module docstring."""
+               source: str = "", progress: bool = False) -> SweepSpec:
+    """Validate a spec given as a dict (the TOML file's tables); see the module docstring.
+
+    Every count is checked against :data:`MAX_RUNS` before anything is allocated;
+    ``progress`` draws a bar on stderr while a large sweep's runs are validated.
+    """
     folder = Path(folder) if folder is not None else Path.cwd()
     unknown = sorted(set(data) - {"sweep", "base", "axis"})
     if unknown:
@@ -145,12 +179,16 @@ def parse_spec(data: Mapping[str, Any], folder: Path | None = None,
     keep = head.get("keep", [])
     if not isinstance(keep, list) or not all(isinstance(k, str) and k for k in keep):
         raise ConfigError("keep must be a list of array names", "sweep.keep")
-    base = _base(data.get("base", {}), folder)
+    name = head.get("name", Path(source).stem if source else "sweep")
+    if not isinstance(name, str) or not name or len(name) > 200:
+        raise ConfigError("name must be a text of 1 to 200 characters", "sweep.name")
     raw_axes = data.get("axis", [])
     if not isinstance(raw_axes, list):
         raise ConfigError("axes are given as [[axis]] tables", "axis")
-    axes = tuple(parse_axis(_table(a, f"axis[{i}]"), base, seed + i, f"axis[{i}]")
-                 for i, a in enumerate(raw_axes))
+    tables = [_table(a, f"axis[{i}]") for i, a in enumerate(raw_axes)]
+    _check_count(math.prod(axis_length(a, f"axis[{i}]") for i, a in enumerate(tables)))
+    base = _base(data.get("base", {}), folder)
+    axes = tuple(parse_axis(a, base, seed + i, f"axis[{i}]") for i, a in enumerate(tables))
     seen: dict[str, int] = {}
     for i, axis in enumerate(axes):
         for key in axis.keys:
@@ -158,9 +196,49 @@ def parse_spec(data: Mapping[str, Any], folder: Path | None = None,
                 raise ConfigError(f"key {key!r} is set by axis[{seen[key]}] and axis[{i}]",
                                   f"axis[{i}]")
             seen[key] = i
-    points = build_points(base, axes)
-    return SweepSpec(str(head.get("name", Path(source).stem if source else "sweep")), base,
-                     axes, tuple(keep), points, source)
+    points = build_points(base, axes, progress=progress)
+    check_blocks(points, tuple(keep))
+    identity = spec_identity(base, tables, keep, seed, name)
+    return SweepSpec(name, base, axes, tuple(keep), points, source, identity)
+
+
+def spec_identity(base: SimulationConfig, axes: Sequence[Mapping[str, Any]],
+                  keep: Sequence[str], seed: int, name: str) -> str:
+    """SHA-256 of what a spec asks for, apart from a sample axis's count (its first N samples
+    are the same for every count, so a reduced certificate shares the full one's folder).
+    """
+    plain = [{k: v for k, v in a.items() if not ("sample" in a and k == "samples")}
+             for a in axes]
+    text = json.dumps({"base": base.to_dict(), "axes": plain, "keep": sorted(keep),
+                       "seed": seed, "name": name}, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def axis_length(raw: Mapping[str, Any], where: str) -> int:
+    """How many points an ``[[axis]]`` table gives, checked before any is made.
+
+    Raises:
+        ConfigError: a count that is not a whole number >= 1 or exceeds :data:`MAX_RUNS`.
+    """
+    if "linspace" in raw:
+        lin = raw["linspace"]
+        n = lin[2] if isinstance(lin, list) and len(lin) == 3 else None
+        what = "linspace = [start, stop, count] sets one key, count >= 1"
+    elif "sample" in raw:
+        n, what = raw.get("samples"), "samples must be a whole number >= 1"
+    else:
+        values = raw.get("values")
+        return len(values) if isinstance(values, list) else 1
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(what, where)
+    if n > MAX_RUNS:
+        raise ConfigError(f"the axis makes {n} runs; at most {MAX_RUNS}", where)
+    return n
+
+
+def _check_count(total: int) -> None:
+    if total > MAX_RUNS:
+        raise ConfigError(f"the axes make {total} runs; at most {MAX_RUNS}", "axis")
 
 
 def _base(raw: Any, folder: Path) -> SimulationConfig:
@@ -188,7 +266,7 @@ def parse_axis(raw: Mapping[str, Any], base: SimulationConfig, default_seed: int
         lin = raw["linspace"]
         if (len(keys) != 1 or not isinstance(lin, list) or len(lin) != 3
                 or not all(_is_number(x) for x in lin[:2])
-                or isinstance(lin[2], bool) or not isinstance(lin[2], int) or lin[2] < 1):
+                or axis_length(raw, where) < 1):
             raise ConfigError("linspace = [start, stop, count] sets one key, count >= 1",
                               where)
         points = tuple((float(x),) for x in np.linspace(lin[0], lin[1], lin[2]))
@@ -226,9 +304,7 @@ def _sample_axis(raw: Mapping[str, Any], base: SimulationConfig, default_seed: i
     kind = raw["sample"]
     if kind not in SAMPLERS:
         raise ConfigError(f"sample = {kind!r}; choose from {', '.join(SAMPLERS)}", where)
-    n = raw.get("samples")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError("samples must be a whole number >= 1", f"{where}.samples")
+    n = axis_length(raw, f"{where}.samples")
     seed = _whole(raw.get("seed", default_seed), f"{where}.seed")
     ranges = _table(raw.get("ranges"), f"{where}.ranges")
     if not ranges:
@@ -241,6 +317,9 @@ def _sample_axis(raw: Mapping[str, Any], base: SimulationConfig, default_seed: i
         lows.append(lo)
         highs.append(hi)
     low, high = np.concatenate(lows), np.concatenate(highs)
+    if n * low.size > MAX_SAMPLE_VALUES:
+        raise ConfigError(f"{n} samples of {low.size} values are more than "
+                          f"{MAX_SAMPLE_VALUES} numbers", f"{where}.samples")
     u = unit_samples(kind, n, low.size, seed)
     x = low + (high - low) * u
     points, start = [], 0
@@ -343,35 +422,143 @@ def resolve(base: SimulationConfig, values: Mapping[str, Any]) -> SimulationConf
     return SimulationConfig.from_mapping(table)
 
 
-def build_points(base: SimulationConfig, axes: Sequence[Axis]) -> tuple[Point, ...]:
-    """Every run: the product of the axes, each configuration resolved and validated.
+# Fields SimulationConfig validates together (a block's name with its parameters, the
+# reference with the admittance model it needs, the old noise keys with [sensor]); every other
+# field is checked on its own. A sweep validates each group of axes that touch one of these
+# sections over its own combinations only, not the whole product.
+COUPLED_FIELDS = (("observer", "observer_params"), ("controller", "controller_params"),
+                  ("environment", "environment_params"),
+                  ("reference", "reference_params", "admittance_model", "admittance_params"),
+                  ("noise_q", "noise_dq", "sensor"))
+
+
+def section_of(key: str) -> tuple[str, ...]:
+    """The configuration fields validated together with the field ``key`` sets."""
+    head = key.split(".", 1)[0]
+    return next((group for group in COUPLED_FIELDS if head in group), (head,))
+
+
+def axis_groups(axes: Sequence[Axis]) -> list[list[int]]:
+    """Indices of the axes that set fields of one section, merged until disjoint."""
+    groups: list[tuple[set[int], set[str]]] = []
+    for i, axis in enumerate(axes):
+        fields = {f for key in axis.keys for f in section_of(key)}
+        members = {i}
+        for group in [g for g in groups if g[1] & fields]:
+            groups.remove(group)
+            members |= group[0]
+            fields |= group[1]
+        groups.append((members, fields))
+    return sorted(sorted(m) for m, _ in groups)
+
+
+def build_points(base: SimulationConfig, axes: Sequence[Axis],
+                 progress: bool = False) -> tuple[Point, ...]:
+    """Every run: the product of the axes, each configuration validated.
+
+    Each group of axes that set fields validated together (:func:`axis_groups`) is
+    validated over its own combinations; a run's configuration is then the base with each
+    group's validated fields, so a 1000 x 1000 grid over two sections validates 2000
+    configurations, not a million.
 
     Raises:
         ConfigError: too many runs, an invalid run configuration (naming the run), a q0 / dq0
             of the wrong length for the robot, or two runs with the same configuration.
     """
-    total = math.prod(len(a.points) for a in axes)
-    if total > MAX_RUNS:
-        raise ConfigError(f"the axes make {total} runs; at most {MAX_RUNS}", "axis")
-    points: list[Point] = []
-    for index, combo in enumerate(itertools.product(*(a.points for a in axes))):
-        values = {k: v for axis, vals in zip(axes, combo) for k, v in zip(axis.keys, vals)}
-        try:
-            config = resolve(base, values)
-        except ArbitraryTimeError as exc:
-            raise ConfigError(f"run {index} ({_describe(values)}): {exc}", "axis") from None
-        points.append(Point(index, values, config))
-    _check_sizes(points)
+    from ..progress import ProgressBar
     from .runs import run_id
 
-    ids: dict[str, int] = {}
-    for p in points:
-        rid = run_id(p.config)
-        if rid in ids:
-            raise ConfigError(f"runs {ids[rid]} and {p.index} have the same configuration",
-                              "axis")
-        ids[rid] = p.index
+    sizes = [len(a.points) for a in axes]
+    total = math.prod(sizes)
+    _check_count(total)
+    groups = axis_groups(axes)
+    strides = [math.prod(sizes[i + 1:]) for i in range(len(axes))]
+    work = sum(math.prod(sizes[i] for i in g) for g in groups) + total
+    bar = ProgressBar("validating the sweep", work, enabled=progress and total >= VALIDATION_BAR,
+                      unit="run")
+    done = 0
+    validated: list[dict[tuple[int, ...], dict[str, Any]]] = []
+    try:
+        for group in groups:
+            fields = {f for i in group for key in axes[i].keys for f in section_of(key)}
+            table: dict[tuple[int, ...], dict[str, Any]] = {}
+            for where in itertools.product(*(range(sizes[i]) for i in group)):
+                values = _values([axes[i] for i in group], where)
+                index = sum(strides[i] * w for i, w in zip(group, where))
+                config = _resolve_run(base, values, index)
+                table[where] = {f: config.__dict__[f] for f in fields}
+                done += 1
+                if done % 500 == 0:
+                    bar(done)
+            validated.append(table)
+        points: list[Point] = []
+        ids: dict[str, int] = {}
+        for index, where in enumerate(itertools.product(*(range(n) for n in sizes))):
+            config = copy.copy(base)
+            for group, table in zip(groups, validated):
+                config.__dict__.update(table[tuple(where[i] for i in group)])
+            rid = run_id(config)
+            if rid in ids:
+                raise ConfigError(f"runs {ids[rid]} and {index} have the same configuration",
+                                  "axis")
+            ids[rid] = index
+            points.append(Point(index, _values(axes, where), config, rid))
+            if index % 500 == 0:
+                bar(done + index)
+    finally:
+        bar.close()
+    _check_sizes(points)
     return tuple(points)
+
+
+def _values(axes: Sequence[Axis], where: Sequence[int]) -> dict[str, Any]:
+    """The keys set by ``axes`` at positions ``where``."""
+    return {k: v for axis, w in zip(axes, where) for k, v in zip(axis.keys, axis.points[w])}
+
+
+def _resolve_run(base: SimulationConfig, values: Mapping[str, Any],
+                 index: int) -> SimulationConfig:
+    try:
+        return resolve(base, values)
+    except ArbitraryTimeError as exc:
+        raise ConfigError(f"run {index} ({_describe(values)}): {exc}", "axis") from None
+
+
+def check_blocks(points: Sequence[Point], keep: Sequence[str]) -> None:
+    """Build every distinct set of blocks of the sweep once, before anything runs.
+
+    A user function is imported and probed here (a failing one is refused now, not as every
+    run failing), and every ``keep`` name must be an array those blocks record (an unknown
+    one would make every resume redo every run).
+
+    Raises:
+        ConfigError: a block cannot be built (naming the run), or a kept name is not recorded.
+    """
+    from ..simulation import build_simulator, robot_from_config
+
+    models: dict[tuple, Any] = {}
+    built: set[tuple] = set()
+    for p in points:
+        c = p.config
+        load = (c.robot, c.lock, c.gravity, c.strict, c.repair_inertia, c.package_dirs)
+        key = (load, c.observer, c.controller, c.environment, c.reference,
+               c.admittance_model, c.admittance,
+               c.environment_params.get("function"), c.reference_params.get("function"))
+        if key in built:
+            continue
+        built.add(key)
+        try:
+            if load not in models:
+                models[load] = robot_from_config(c)
+            simulator = build_simulator(c, models[load])
+        except ArbitraryTimeError as exc:
+            raise ConfigError(f"run {p.index} ({_describe(p.values)}): {exc}", "axis") \
+                from None
+        recorded = {"t", *simulator.recorded_names}
+        unknown = sorted(set(keep) - recorded)
+        if unknown:
+            raise ConfigError(f"keep names {unknown}, which run {p.index} does not record; "
+                              f"it records {', '.join(sorted(recorded))}", "sweep.keep")
 
 
 def _check_sizes(points: Sequence[Point]) -> None:

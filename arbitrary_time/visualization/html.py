@@ -18,10 +18,10 @@ import numpy as np
 import umsgpack
 
 from ..exceptions import ParameterError, ResultIOError
-from ..files import atomic_write
+from ..files import atomic_write, read_text_bounded
 from ..model import RobotModel
 from .animation import ForceMap, Playback, frame_indices
-from .live import VIEWER_JS
+from .live import MAX_VIEWER_BYTES, VIEWER_JS
 from .scene import Command, RobotScene
 
 FPS = 30.0  # animation keys per second of recorded time, at most
@@ -92,10 +92,8 @@ def render_html(commands: list[Command], title: str,
     Raises:
         ResultIOError: meshcat's viewer bundle cannot be read.
     """
-    try:
-        viewer_js = VIEWER_JS.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ResultIOError(f"cannot read meshcat's viewer bundle: {exc}", str(VIEWER_JS)) from exc
+    viewer_js = read_text_bounded(VIEWER_JS, MAX_VIEWER_BYTES, "meshcat's viewer bundle",
+                                  ResultIOError)
     if "</script" in viewer_js.lower():
         raise ResultIOError("meshcat's viewer bundle cannot be inlined (it contains "
                             "'</script')", str(VIEWER_JS))

@@ -29,6 +29,7 @@ import tornado.websocket
 import umsgpack
 
 from ..exceptions import ConfigError, ParameterError
+from ..files import read_bytes_bounded
 from ..model import RobotModel
 from .animation import PLANE_PATH, ForceArrows, ForceMap, Playback, check_trajectory, plane_command
 from .scene import GHOST_PATH, Command, RobotScene, set_property
@@ -38,6 +39,7 @@ POLL_PERIOD = 0.05  # [s]
 SYNC = "sync"  # text message the page echoes once it has applied everything before it
 
 VIEWER_JS = Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js"
+MAX_VIEWER_BYTES = 64 * 2**20  # [bytes] meshcat's bundle is about 2 MB
 
 PAGE = """<!DOCTYPE html>
 <html>
@@ -241,7 +243,8 @@ class LiveViewer:
         allowed = {f"{h}:{self.port}" for h in (self._url_host, "localhost")}
         app = tornado.web.Application(
             [(r"/", _PageHandler), (r"/main.min.js", _ScriptHandler), (r"/ws", _SocketHandler)],
-            hub=self._hub, viewer_js=VIEWER_JS.read_bytes(), allowed_hosts=allowed,
+            hub=self._hub, allowed_hosts=allowed,
+            viewer_js=read_bytes_bounded(VIEWER_JS, MAX_VIEWER_BYTES, "meshcat's viewer bundle"),
             websocket_max_message_size=1 << 20, log_function=lambda handler: None)
         server = tornado.httpserver.HTTPServer(app)
         server.add_sockets(sockets)
