@@ -23,16 +23,15 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..config import to_toml
 from ..exceptions import ConfigError, SimulationDiverged
-from ..files import atomic_write
+from ..files import atomic_write, output_lock
 from ..paper.claims import Bounds, ic_claims
 from .runner import run_sweep
-from .spec import SweepSpec, parse_spec
+from .spec import SweepSpec
 from .summary import _save
 
 SPECS_DIR = Path(__file__).resolve().parent / "specs"
@@ -48,30 +47,26 @@ def shipped_spec(robot: str) -> Path:
     return SPECS_DIR / f"certify_{robot}.toml"
 
 
-def certificate_spec(path: Path, samples: int | None = None) -> SweepSpec:
+def certificate_spec(path: Path, samples: int | None = None,
+                     progress: bool = False) -> SweepSpec:
     """Load a certificate spec, optionally with its sample axis cut to ``samples`` starts.
 
     Uniform samples are drawn row by row, so the first N starts of the full certificate are
     the N starts of a reduced one (their stored runs are shared).
     """
-    from .spec import load_spec
+    from .spec import MAX_RUNS, parse_spec_file, read_spec_file
 
-    if samples is None:
-        return load_spec(path)
-    if samples < 1:
-        raise ConfigError(f"--samples {samples}; expected >= 1", "--samples")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the certificate spec: {exc}", str(path)) from exc
-    sampled = [a for a in data.get("axis", []) if isinstance(a, dict) and "sample" in a]
-    if len(sampled) != 1:
-        raise ConfigError("--samples needs a spec with exactly one sample axis", str(path))
-    sampled[0]["samples"] = samples
-    try:
-        return parse_spec(data, folder=path.parent, source=str(path))
-    except ConfigError as exc:
-        raise ConfigError(exc.what, f"{path}: {exc.where}") from None
+    if samples is not None and not 1 <= samples <= MAX_RUNS:
+        raise ConfigError(f"--samples {samples}; expected 1 to {MAX_RUNS}", "--samples")
+    data, raw = read_spec_file(path)
+    if samples is not None:
+        axes = data.get("axis", [])
+        sampled = [a for a in axes if isinstance(a, dict) and "sample" in a] \
+            if isinstance(axes, list) else []
+        if len(sampled) != 1:
+            raise ConfigError("--samples needs a spec with exactly one sample axis", str(path))
+        sampled[0]["samples"] = samples
+    return parse_spec_file(data, path, raw, progress=progress)
 
 
 # --------------------------------------------------------------------------------------------
@@ -162,6 +157,12 @@ def run_certificate(spec: SweepSpec, out: Path, executor, *, progress: bool = Tr
     Writes ``certificate.json``, ``certificate.md``, ``certificate.png``, the sweep's
     ``summary.csv`` and ``runs/``, and ``worst/``. Returns the certificate.
     """
+    with output_lock(out):
+        return _certify_locked(spec, out, executor, progress, retry_failed)
+
+
+def _certify_locked(spec: SweepSpec, out: Path, executor, progress: bool,
+                    retry_failed: bool) -> dict[str, Any]:
     report = run_sweep(spec, out, executor, progress=progress, retry_failed=retry_failed)
     certificate = judge(spec, report.records)
     certificate["wall_time_s"] = round(report.wall_time_s, 1)

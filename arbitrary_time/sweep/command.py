@@ -50,7 +50,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .runner import run_sweep
     from .spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, progress=not args.quiet)
     if args.dry_run:
         print(dry_run_text(spec, Path(args.out), args.workers, args.dask))
         return EXIT_OK
@@ -158,7 +158,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .executors import make_executor
 
     path = Path(args.spec) if args.spec else shipped_spec(args.robot)
-    spec = certificate_spec(path, args.samples)
+    spec = certificate_spec(path, args.samples, progress=not args.quiet)
     out = Path(args.out) if args.out else Path("atc-certify") / (
         Path(args.spec).stem if args.spec else args.robot)
     warm_up(spec, quiet=args.quiet)

@@ -2,10 +2,16 @@
 
 Layout of ``DIR``::
 
+    DIR/.atc-sweep       marks the folder as a sweep's and names the spec it belongs to
     DIR/spec.toml        the spec as given (copied on the first run)
     DIR/runs/<id>/       one stored run each (see :mod:`arbitrary_time.sweep.runs`)
     DIR/summary.csv      one row per run (and summary.parquet with a parquet engine)
     DIR/*.png            figures (see :mod:`arbitrary_time.sweep.summary`)
+
+A sweep writes only into a new or empty folder, or into one its own spec marked (the marker
+holds the spec's identity: the same spec apart from a sample axis's count, so a reduced
+certificate and the full one share a folder); any other folder is refused (exit 5), and the
+folder is locked while the sweep runs (a second sweep into it is refused at once).
 
 Re-running the same command skips every stored run whose result verifies, redoes the rest
 (including ones that were being written when a sweep stopped) and rewrites the summary.
@@ -17,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import signal
 import threading
 import time
@@ -26,17 +33,21 @@ from typing import Any, Callable, Iterator, Sequence
 from ..exceptions import (
     EXIT_INTERRUPTED,
     ArbitraryTimeError,
+    OutputError,
     ResultIOError,
     SimulationInterrupted,
     TerminationSignal,
 )
-from ..files import atomic_write
+from ..files import atomic_write, output_lock, read_bytes_bounded
 from ..progress import ProgressBar
 from .executors import Executor
 from .runs import RunTask, execute_run, load_stored, run_id, store
 from .spec import SweepSpec
 
 SIGNAL_EXIT = {signal.SIGTERM: 143, signal.SIGHUP: 129}
+MARKER = ".atc-sweep"
+MARKER_SCHEMA = "arbitrary-time/sweep-folder"
+MAX_MARKER_BYTES = 2**16
 OnOutcome = Callable[[dict[str, Any]], None]
 
 
@@ -110,11 +121,20 @@ def run_sweep(spec: SweepSpec, out: Path, executor: Executor, *, retry_failed: b
         SweepStopped: SIGTERM, SIGHUP or Ctrl-C (the summary of the finished runs is written).
         ResultIOError: ``out`` cannot be written.
     """
-    start = time.perf_counter()
     out = Path(out)
+    with output_lock(out):
+        return _run_locked(spec, out, executor, retry_failed, progress, on_outcome,
+                           write_summary)
+
+
+def _run_locked(spec: SweepSpec, out: Path, executor: Executor, retry_failed: bool,
+                progress: bool, on_outcome: OnOutcome | None,
+                write_summary: bool) -> SweepReport:
+    start = time.perf_counter()
     runs_dir = out / "runs"
+    claim_folder(spec, out)
     try:
-        runs_dir.mkdir(parents=True, exist_ok=True)
+        runs_dir.mkdir(exist_ok=True)
     except OSError as exc:
         raise ResultIOError(f"cannot create the sweep folder: {exc.strerror}", str(out)) \
             from exc
@@ -207,15 +227,60 @@ class _Stopper:
                 self._handler(self.pending, None)
 
 
+def claim_folder(spec: SweepSpec, out: Path) -> None:
+    """Make ``out`` this spec's sweep folder, or refuse it.
+
+    A missing or empty folder is marked (``.atc-sweep``); a marked one must belong to the
+    same spec (:attr:`SweepSpec.identity`).
+
+    Raises:
+        OutputError: ``out`` is not a folder, holds files that are not a sweep's, or holds
+            another spec's sweep (exit 5).
+        ResultIOError: the folder cannot be created or marked.
+    """
+    marker = out / MARKER
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        entries = sorted(p.name for p in out.iterdir())
+    except FileExistsError as exc:
+        raise OutputError("the output path exists and is not a folder", str(out)) from exc
+    except OSError as exc:
+        if out.exists() and not out.is_dir():
+            raise OutputError("the output path exists and is not a folder", str(out)) from exc
+        raise ResultIOError(f"cannot create the sweep folder: {exc.strerror}", str(out)) \
+            from exc
+    if MARKER in entries:
+        owner = _marker(marker)
+        if owner.get("identity") != spec.identity:
+            raise OutputError(f"the folder holds another sweep ({owner.get('name', '?')!s:.80}"
+                              f", a different spec); choose another --out", str(out))
+        return
+    if entries:
+        shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
+        raise OutputError(f"the output folder holds files that are not a sweep's ({shown}); "
+                          f"choose an empty or new folder", str(out))
+    record = {"schema": MARKER_SCHEMA, "schema_version": 1, "identity": spec.identity,
+              "name": spec.name}
+    atomic_write(marker, json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+
+def _marker(path: Path) -> dict[str, Any]:
+    """The marker's record ({} when it is not one: such a folder is refused)."""
+    try:
+        record = json.loads(read_bytes_bounded(path, MAX_MARKER_BYTES, MARKER, OutputError))
+    except (ValueError, RecursionError):
+        return {}
+    return record if isinstance(record, dict) and record.get("schema") == MARKER_SCHEMA else {}
+
+
 def _copy_spec(spec: SweepSpec, out: Path) -> None:
     """Keep the spec beside its runs (a record of what the folder holds)."""
-    if not spec.source:
+    if not spec.text:
         return
     target = out / "spec.toml"
     try:
-        text = Path(spec.source).read_bytes()
-    except OSError as exc:
-        raise ResultIOError(f"cannot read: {exc.strerror}", spec.source) from exc
-    if not target.is_file() or target.read_bytes() != text:
-        atomic_write(target, text)
-
+        same = read_bytes_bounded(target, len(spec.text), "spec.toml") == spec.text
+    except ArbitraryTimeError:
+        same = False
+    if not same:
+        atomic_write(target, spec.text)

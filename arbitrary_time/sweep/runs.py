@@ -6,7 +6,10 @@ one unit by :meth:`~arbitrary_time.results.SimulationResult.save` (the toolkit's
 folder writer, :func:`~arbitrary_time.files.publish_directory`), so ``runs/<id>/`` is either
 complete or absent and what a killed writer leaves behind is cleaned up by the next publish
 of that run. A stored run counts as done only if ``outcome.json`` matches the configuration
-and the result loads with a valid checksum.
+and the result loads with a valid checksum; a completed or diverged run needs its result, and
+that result's metadata holds the SHA-256 of ``outcome.json`` (``sweep_outcome_sha256``), so
+metrics edited in ``outcome.json`` make the run count as not done (it is redone). A failed
+run has no result and no metrics.
 """
 
 from __future__ import annotations
@@ -28,12 +31,14 @@ from ..exceptions import (
     SimulationDiverged,
     SimulationInterrupted,
 )
-from ..files import output_lock, publish_directory
+from ..files import output_lock, publish_directory, read_bytes_bounded
 from ..results import RUN_FILES, SimulationResult
 
 ID_LENGTH = 16  # hex digits of the SHA-256 kept in a run id
 ID_SALT = "arbitrary-time/sweep-run/1"
 OUTCOME_FILE = "outcome.json"
+OUTCOME_DIGEST = "sweep_outcome_sha256"  # result metadata: SHA-256 of outcome.json's bytes
+MAX_OUTCOME_BYTES = 2**22
 OUTCOME_SCHEMA = "arbitrary-time/sweep-outcome"
 STATUSES = ("completed", "diverged", "failed")
 QUANTITIES = ("e1", "s_ec", "force_error", "e_vir")
@@ -203,6 +208,10 @@ def store(runs_dir: Path, outcome: RunOutcome) -> Path:
               + "\n").encode()
     result = outcome.result()
     if result is not None:
+        result = SimulationResult(
+            {k: result[k] for k in result.keys()},
+            {**result.metadata, OUTCOME_DIGEST: hashlib.sha256(record).hexdigest()},
+            status=result.status)
         result.save(final, extra={OUTCOME_FILE: record})
     else:
         with output_lock(final):
@@ -213,25 +222,33 @@ def store(runs_dir: Path, outcome: RunOutcome) -> Path:
 def load_stored(run_dir: Path, task: RunTask) -> dict[str, Any] | None:
     """The stored ``outcome.json`` of a finished run, or None if it must be (re)done.
 
-    Done means: ``outcome.json`` parses, names this run id and configuration, and (when the
-    run has a result) the result loads with a valid checksum and holds every kept array.
+    Done means: ``outcome.json`` (a regular file, read bounded) parses, names this run id and
+    configuration; a completed or diverged run has its result, which loads with a valid
+    checksum, has that status, holds every kept array and records the SHA-256 of this very
+    ``outcome.json``; a failed run has neither a result nor metrics.
     """
-    path = run_dir / OUTCOME_FILE
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        raw = read_bytes_bounded(run_dir / OUTCOME_FILE, MAX_OUTCOME_BYTES, OUTCOME_FILE,
+                                 CorruptResultError)
+        record = json.loads(raw.decode("utf-8"))
+    except (ArbitraryTimeError, ValueError, RecursionError):
         return None
     if not isinstance(record, dict) or record.get("schema") != OUTCOME_SCHEMA \
             or record.get("run_id") != task.run_id or record.get("config") != _plain(task.config)\
             or record.get("status") not in STATUSES:
         return None
-    if record.get("has_result"):
-        try:
-            result = SimulationResult.load(run_dir)
-        except (CorruptResultError, ResultIOError, ArbitraryTimeError):
-            return None
-        if any(k not in result for k in task.keep):
-            return None
+    if record["status"] == "failed":
+        return record if record.get("has_result") is False and not record.get("metrics") \
+            else None
+    if record.get("has_result") is not True:
+        return None
+    try:
+        result = SimulationResult.load(run_dir)
+    except ArbitraryTimeError:
+        return None
+    if result.status != record["status"] or any(k not in result for k in task.keep) \
+            or result.metadata.get(OUTCOME_DIGEST) != hashlib.sha256(raw).hexdigest():
+        return None
     return record
 
 

@@ -121,7 +121,7 @@ class SweepSpec:
 
 
 # --------------------------------------------------------------------------------------------
-def load_spec(path: str | Path) -> SweepSpec:
+def load_spec(path: str | Path, progress: bool = False) -> SweepSpec:
     """Read and validate a sweep spec file.
 
     Raises:
@@ -130,7 +130,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """
     path = Path(path)
     data, raw = read_spec_file(path)
-    return parse_spec_file(data, path, raw)
+    return parse_spec_file(data, path, raw, progress)
 
 
 def read_spec_file(path: Path) -> tuple[dict[str, Any], bytes]:
