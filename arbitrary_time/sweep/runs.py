@@ -27,7 +27,6 @@ from ..config import SimulationConfig
 from ..exceptions import (
     ArbitraryTimeError,
     CorruptResultError,
-    ResultIOError,
     SimulationDiverged,
     SimulationInterrupted,
 )
