@@ -92,7 +92,11 @@ class RobotModel:
                  geometry_models: dict[str, pin.GeometryModel] | None = None,
                  expanded: pin.Model | None = None, chains: Sequence[Mimic] = ()) -> None:
         self.model = model
-        self.data = model.createData()
+        try:
+            self.data = model.createData()
+        except MemoryError:
+            raise ModelLoadError(f"not enough memory for the dynamics buffers of {model.nv} "
+                                 f"joints", source) from None
         self.source = source
         self.urdf_path = urdf_path
         self.urdf_text = urdf_text

@@ -68,6 +68,11 @@ def _check_number(owner: str, name: str, value: Any, check: str) -> float:
     return float(value)
 
 
+def _takes_values(f: dataclasses.Field) -> bool:
+    """Whether a field holds a tuple of numbers (its default or its declared type says so)."""
+    return isinstance(f.default, tuple) or "tuple" in str(f.type)
+
+
 @dataclass_transform(frozen_default=True)  # fields: param(default, ...) is their default
 @dataclasses.dataclass(frozen=True)
 class Params:
@@ -99,6 +104,8 @@ class Params:
             elif isinstance(f.default, bool):
                 if not isinstance(value, bool):
                     raise ParameterError(f.name, value, "true or false", self.owner)
+            elif isinstance(value, (list, tuple)) and not _takes_values(f):
+                raise ParameterError(f.name, list(value), "one number, not a list", self.owner)
             elif isinstance(f.default, tuple) or isinstance(value, (list, tuple)):
                 if not isinstance(value, (list, tuple)):
                     value = (value,)

@@ -32,6 +32,7 @@ from numba import njit
 from .exceptions import ConfigError, ParameterError
 from .model import RobotModel, load_robot
 from .parameters import Params, param
+from .urdf_validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS, MIN_BODY_MASS
 
 OWNER = "plant"
 
@@ -131,20 +132,39 @@ def build_plant(model: RobotModel, params: PlantParams,
             raise ConfigError(f"the plant URDF has joints {list(base.joint_names)}, the model "
                               f"{list(model.joint_names)}; they must be the same", "plant.urdf")
     pm = pin.Model(base.model)
+    if params.payload_frame and not pm.existFrame(params.payload_frame):
+        raise ConfigError(f"unknown payload frame {params.payload_frame!r}; the robot's frames "
+                          f"include {', '.join(f.name for f in list(pm.frames)[1:9])}",
+                          "plant.payload_frame")
+    if params.payload_mass > MAX_MASS:
+        raise ParameterError("payload_mass", params.payload_mass, f"at most {MAX_MASS:g} kg",
+                             OWNER)
     n_bodies = pm.njoints - 1
     scale = _per_body(params.mass_scale, "mass_scale", n_bodies)[:, 0]
     kappa = _per_body(params.inertia_scale, "inertia_scale", n_bodies)[:, 0]
     shift = _per_body(params.com_offset, "com_offset", n_bodies, 3)
     for j in range(1, pm.njoints):
         old = pm.inertias[j]
-        pm.inertias[j] = pin.Inertia(scale[j - 1] * old.mass, old.lever + shift[j - 1],
+        mass = scale[j - 1] * old.mass
+        if old.mass > 0 and not MIN_BODY_MASS <= mass <= MAX_MASS:
+            raise ParameterError("mass_scale", list(params.mass_scale),
+                                 f"body masses within [{MIN_BODY_MASS:g}, {MAX_MASS:g}] kg "
+                                 f"({pm.names[j]}: {mass:g} kg)", OWNER)
+        if not np.all(np.abs(kappa[j - 1] * scale[j - 1] * old.inertia) <= MAX_INERTIA):
+            raise ParameterError("inertia_scale", list(params.inertia_scale),
+                                 f"inertia components at most {MAX_INERTIA:g} kg m^2", OWNER)
+        if not np.all(np.abs(shift[j - 1]) <= MAX_LENGTH):
+            raise ParameterError("com_offset", list(params.com_offset),
+                                 f"offsets within ±{MAX_LENGTH:g} m", OWNER)
+        pm.inertias[j] = pin.Inertia(mass, old.lever + shift[j - 1],
                                      kappa[j - 1] * scale[j - 1] * old.inertia)
     where = ""
     if params.payload_mass > 0:
         frame_name = params.payload_frame or base.default_ee_frame()
-        if not pm.existFrame(frame_name):
-            raise ConfigError(f"unknown payload frame {frame_name!r}", "plant.payload_frame")
         frame = pm.frames[pm.getFrameId(frame_name)]
+        if not np.all(np.abs(params.payload_offset) <= MAX_LENGTH):
+            raise ParameterError("payload_offset", list(params.payload_offset),
+                                 f"offsets within ±{MAX_LENGTH:g} m", OWNER)
         at = frame.placement * pin.SE3(np.eye(3), np.asarray(params.payload_offset, float))
         point = pin.Inertia(params.payload_mass, np.zeros(3), np.zeros((3, 3)))
         joint = frame.parentJoint

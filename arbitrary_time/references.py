@@ -108,6 +108,10 @@ class PaperSinusoid(JointSinusoid):
         super().__init__(model, params)
 
 
+MAX_CSV_VALUE = 1e6  # [s, rad or m] largest time or coordinate of a CSV reference
+MIN_CSV_STEP = 1e-9  # [s] smallest time step between two CSV rows
+
+
 class CSVParams(Params):
     """A trajectory file: a header row, then columns t [s] and one per joint coordinate."""
 
@@ -134,12 +138,19 @@ class _CSVSpline:
                               f"{columns}", str(path))
         if not np.all(np.isfinite(data)) or np.any(np.diff(data[:, 0]) <= 0):
             raise ConfigError("times must be finite and strictly increasing", str(path))
+        if np.max(np.abs(data)) > MAX_CSV_VALUE or np.min(np.diff(data[:, 0])) < MIN_CSV_STEP:
+            raise ConfigError(f"every value must be within ±{MAX_CSV_VALUE:g} (s, rad or m) and "
+                              f"times at least {MIN_CSV_STEP:g} s apart", str(path))
         self.t, self.y = data[:, 0], data[:, 1:]
         # natural cubic spline (zero second derivative at both ends): a tridiagonal system,
         # solved by scipy in O(n) time and memory
         from scipy.interpolate import CubicSpline  # imported here: ~30 MB only CSV runs need
 
-        self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
+        try:
+            self.spline = CubicSpline(self.t, self.y, axis=0, bc_type="natural")
+        except ValueError as exc:
+            raise ConfigError(f"the reference CSV cannot be interpolated: {exc}",
+                              str(path)) from exc
         self.path = path
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -192,7 +192,8 @@ class SimulationResult:
 
     def table(self) -> tuple[list[str], np.ndarray]:
         """(column names, (n_samples, n_columns) array) of every time series, ``t`` first."""
-        blocks = [self._arrays[k].reshape(self.n_samples, -1).astype(float)
+        n = self.n_samples
+        blocks = [self._arrays[k].reshape(n, math.prod(self._arrays[k].shape[1:])).astype(float)
                   for k in self._series()]
         return list(self.columns()), np.concatenate(blocks, axis=1)
 

@@ -65,6 +65,13 @@ MAX_LENGTH = 100.0
 MAX_MASS = 1e5
 """Largest link mass accepted [kg]."""
 
+MAX_MOVING_JOINTS = 512
+"""Most moving joints accepted (a humanoid has about 60)."""
+
+MIN_BODY_MASS = 1e-9
+"""Smallest total mass of a moving body accepted [kg] (below it, e.g. a denormal 1e-320 kg,
+the mass matrix is numerically singular)."""
+
 MAX_INERTIA = 1e5
 """Largest inertia tensor component accepted [kg m^2]."""
 
@@ -278,6 +285,10 @@ def validate_urdf(source: Path | str | bytes, *, strict: bool = False,
     _check_materials(root, checker)
     links = _read_links(root, checker)
     joints = _read_joints(root, links, checker)
+    moving = sum(j.type != "fixed" for j in joints)
+    if moving > MAX_MOVING_JOINTS:
+        checker.fail(f"the robot has {moving} moving joints; at most {MAX_MOVING_JOINTS} are "
+                     f"supported (its dynamics buffers grow with the square of the count)")
     children = _check_tree(links, joints, checker)
     mimics = _check_mimics(joints, checker)
     movers = _movers(links, joints, children)
@@ -765,11 +776,12 @@ def _check_inertias(links: dict[str, _Link], joints: list[_Joint],
             continue
         body = _subtree(joint.child, children, fixed_only=True)
         mass = sum(links[n].mass or 0.0 for n in body)
-        if not mass > 0:
+        if not mass >= MIN_BODY_MASS:
             fixed = f" (with the {len(body) - 1} link(s) fixed to it)" if len(body) > 1 else ""
             _Owner(checker, "link", joint.child).fail(
                 f"is moved by {joint.type} joint {joint.name!r} but has total mass {mass:g} kg"
-                f"{fixed}; a moving body needs mass > 0", links[joint.child].line)
+                f"{fixed}; a moving body needs mass >= {MIN_BODY_MASS:g} kg",
+                links[joint.child].line)
 
 
 def _check_link_inertia(link: _Link, mover: str, checker: _Checker) -> None:

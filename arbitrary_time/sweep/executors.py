@@ -21,6 +21,7 @@ ones abandoned), which is what an interrupted sweep or job does.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -35,6 +36,9 @@ Initializer = Callable[..., None]
 DASK_HINT = 'pip install "arbitrary-time[cluster]"'
 DASK_LOCAL = "local"
 POLL_INTERVAL = 0.5  # [s] between two ticks while results are awaited
+DASK_TIMEOUT = 10.0  # [s] to connect to a Dask scheduler and complete its handshake
+DASK_GRACE = 5.0  # [s] more before a scheduler that never answers is given up
+MAX_HANDSHAKE_BYTES = 2**24  # a Dask handshake is a few hundred bytes
 
 
 def process_context() -> Any:
@@ -107,14 +111,34 @@ class SerialExecutor(Executor):
             yield result
 
 
-def _worker_init(initializer: Initializer | None, initargs: tuple) -> None:
-    """Pool workers leave Ctrl-C and SIGTERM handling to the parent, then run the caller's
-    initializer.
+def _worker_init(initializer: Initializer | None, initargs: tuple, parent: int) -> None:
+    """Pool workers leave Ctrl-C and SIGTERM handling to the parent and end with it (a
+    killed parent leaves no worker that finishes its run and prints a traceback into a
+    closed pipe), then run the caller's initializer.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _end_with_parent(parent)
     if initializer is not None:
         initializer(*initargs)
+
+
+PR_SET_PDEATHSIG = 1  # Linux prctl option: a signal this process gets when its parent ends
+
+
+def _end_with_parent(parent: int) -> None:
+    """Ask Linux to send SIGTERM to this process when its parent ends (elsewhere: nothing)."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent ended before the request was made
+        os._exit(0)
 
 
 class PoolExecutor(Executor):
@@ -127,7 +151,7 @@ class PoolExecutor(Executor):
         self.workers = workers
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
         self._pool: Any = process_context().Pool(workers, initializer=_worker_init,
-                                                 initargs=(initializer, initargs))
+                                                 initargs=(initializer, initargs, os.getpid()))
 
     def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
         # multiprocessing.Pool replaces a dead worker but never re-runs its task, so the
@@ -181,7 +205,8 @@ class DaskExecutor(Executor):
         ConfigError: ``distributed`` is not installed, or the scheduler cannot be reached.
     """
 
-    def __init__(self, address: str, workers: int | None = None) -> None:
+    def __init__(self, address: str, workers: int | None = None,
+                 timeout: float = DASK_TIMEOUT) -> None:
         try:
             from distributed import Client, LocalCluster
         except ImportError:
@@ -202,14 +227,15 @@ class DaskExecutor(Executor):
                 if "://" not in address:
                     raise ConfigError(f"--dask {address!r}: give tcp://host:port or 'local'",
                                       "--dask")
-                self._client = Client(address, timeout="10s")
+                self._client, info = _connect(Client, address, timeout)
                 self.description = f"the Dask scheduler at {address}"
         except ConfigError:
             raise
         except (OSError, TimeoutError) as exc:
             self.shutdown()
             raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
-        info = self._client.scheduler_info()
+        if self._cluster is not None:
+            info = self._client.scheduler_info()
         self.workers = max(1, sum(w.get("nthreads", 1)
                                   for w in info.get("workers", {}).values()))
 
@@ -243,6 +269,90 @@ class DaskExecutor(Executor):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+
+
+def _connect(client_class: Any, address: str, timeout: float) -> tuple[Any, dict[str, Any]]:
+    """(a client of the scheduler at ``address``, the scheduler's info), within ``timeout``
+    seconds (plus a grace of :data:`DASK_GRACE`) whatever the other end does.
+
+    The connection and handshake run in a helper thread: a server that accepts and never
+    answers, sends junk (which Dask may read as a frame of petabytes), or closes at once
+    gives the same error instead of a hang or an internal error.
+
+    Raises:
+        ConfigError: "cannot reach the Dask scheduler", with the cause.
+    """
+    import threading
+
+    _preflight(address, timeout)
+    box: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            client = client_class(address, timeout=f"{timeout}s", set_as_default=False)
+            box["client"] = client
+            box["info"] = client.scheduler_info()
+        except BaseException as exc:  # noqa: B036  (any failure is "cannot reach")
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + DASK_GRACE)
+    if thread.is_alive() or "error" in box:
+        if "client" in box:
+            with contextlib.suppress(Exception):
+                box["client"].close(timeout=1)
+        cause = f"no answer within {timeout + DASK_GRACE:g} s" if thread.is_alive() else \
+            f"{type(box['error']).__name__}: {box['error']}"
+        raise ConfigError(f"cannot reach the Dask scheduler: {cause}"[:400], address)
+    return box["client"], box["info"]
+
+
+def _preflight(address: str, timeout: float) -> None:
+    """For ``tcp://host:port``: connect and read the length prefix of the handshake, which a
+    Dask server sends as soon as it accepts (8 bytes, little-endian: the size of the message
+    that follows), within ``timeout`` seconds. A port that accepts and stays silent, or
+    answers with something that is not a small message, is refused before a Dask client is
+    made (a client left half-made by junk would hang for its own timeout when collected).
+
+    Raises:
+        ConfigError: the address cannot be parsed, the connection fails, or nothing arrives.
+    """
+    import select
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise ConfigError(f"--dask {address!r}: {exc}", "--dask") from None
+    if not host or port is None:
+        raise ConfigError(f"--dask {address!r}: give tcp://host:port", "--dask")
+    deadline = time.monotonic() + timeout
+    head = b""
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            while len(head) < 8:
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select([sock], [], [], left)[0]:
+                    raise ConfigError(f"cannot reach the Dask scheduler: it accepted the "
+                                      f"connection but sent no handshake within {timeout:g} s",
+                                      address)
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise ConfigError("cannot reach the Dask scheduler: it closed the "
+                                      "connection without a handshake", address)
+                head += chunk
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
+    size = int.from_bytes(head, "little")
+    if not 0 < size <= MAX_HANDSHAKE_BYTES:
+        raise ConfigError(f"cannot reach the Dask scheduler: the server at this address does "
+                          f"not speak Dask's protocol (a first message of {size} bytes)",
+                          address)
 
 
 def make_executor(workers: int | None = None, dask: str | None = None,
