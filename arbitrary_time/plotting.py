@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import metrics
-from .exceptions import EXIT_OK, ConfigError
+from .exceptions import EXIT_OK, ConfigError, ResultIOError
 from .figure_files import FORMATS, log_floor, save_figure
 from .results import SimulationResult
 
@@ -174,7 +174,11 @@ def plot_run(result: SimulationResult, out_dir: Path, fmt: str = "png") -> dict[
     if result.n_samples < 2:
         raise ConfigError("the run has fewer than two samples; nothing to plot", "plot")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ResultIOError(f"cannot create the folder: {exc.strerror or exc}",
+                            str(out_dir)) from exc
     plt = _pyplot()
     paths: dict[str, Path] = {}
     with np.errstate(divide="ignore"), plt.rc_context({"font.size": 9}):

@@ -79,6 +79,7 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
 
         raise ConfigError(f"unknown study axis {unknown}; choose from {', '.join(AXES)}",
                           "study --axes")
+    _check_robot(robot, lock, duration or (QUICK_DURATION if quick else FULL_DURATION))
     out_dir = Path(out_dir)
     with output_lock(out_dir), staged_directory(out_dir, study_files()) as stage:
         written, rows = _run_into(stage, robot, lock, quick, duration, axes, workers,
@@ -90,6 +91,16 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
                         out_dir / written["report"].name,
                         {k: out_dir / v.name for k, v in written["figures"].items()},
                         failed, len(rows))
+
+
+def _check_robot(robot: str, lock: tuple[str, ...] | None, horizon: float) -> None:
+    """Load the study's robot and build its nominal configuration once, before any run, so
+    a bad URDF or duration is refused as bad input instead of failing every cell.
+    """
+    from ..simulation import robot_from_config
+
+    base = nominal(robot, horizon)
+    robot_from_config(base if lock is None else base.replace(lock=tuple(lock)))
 
 
 def study_files() -> frozenset[str]:

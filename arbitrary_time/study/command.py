@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from ..progress import ProgressBar
     from . import run_study
 
-    robot = args.robot or (str(Path(args.urdf).expanduser().resolve()) if args.urdf
+    robot = args.robot or (os.path.abspath(Path(args.urdf).expanduser()) if args.urdf
                            else "twolink")
     command = "atc-sim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) \
         if sys.argv[1:2] == ["study"] else "atc-sim study"

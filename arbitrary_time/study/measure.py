@@ -47,7 +47,7 @@ def cell_metrics(result: SimulationResult) -> dict[str, Any]:
         "force_rms": force_rms,
         "force_ok": bool(force_rms is not None and force_rms < FORCE_RMS_BAND),
         "peak_torque": float(np.abs(tau).max()) if tau.size else None,
-        "alpha_max": float(result["alpha_o"].max()) if "alpha_o" in result else None,
+        "alpha_max": float(result["alpha_o"].max()) if "alpha_o" in result and len(t) else None,
         "oracle": bool(result.metadata.get("observer", {}).get("oracle")),
     }
     out["holds"] = bool(out["e1_ok"] and out["force_ok"])

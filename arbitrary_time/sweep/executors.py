@@ -39,6 +39,8 @@ POLL_INTERVAL = 0.5  # [s] between two ticks while results are awaited
 DASK_TIMEOUT = 10.0  # [s] to connect to a Dask scheduler and complete its handshake
 DASK_GRACE = 5.0  # [s] more before a scheduler that never answers is given up
 MAX_HANDSHAKE_BYTES = 2**24  # a Dask handshake is a few hundred bytes
+WORKERS_PER_CORE = 8  # most local worker processes per usable core
+MIN_WORKER_CAP = 32  # ... but this many are always allowed
 
 
 def process_context() -> Any:
@@ -146,9 +148,7 @@ class PoolExecutor(Executor):
 
     def __init__(self, workers: int, initializer: Initializer | None = None,
                  initargs: tuple = ()) -> None:
-        if workers < 1:
-            raise ConfigError(f"workers = {workers}; expected >= 1", "--workers")
-        self.workers = workers
+        self.workers = check_workers(workers)
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
         self._pool: Any = process_context().Pool(workers, initializer=_worker_init,
                                                  initargs=(initializer, initargs, os.getpid()))
@@ -217,7 +217,7 @@ class DaskExecutor(Executor):
         self._futures: list[Any] = []
         try:
             if address == DASK_LOCAL:
-                n = workers or default_workers()
+                n = check_workers(workers or default_workers())
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1,
                                              processes=True, host="127.0.0.1",
                                              dashboard_address=None)
@@ -355,6 +355,20 @@ def _preflight(address: str, timeout: float) -> None:
                           address)
 
 
+def check_workers(n: int) -> int:
+    """``n`` if it is a sensible number of local worker processes: 1 to
+    :data:`WORKERS_PER_CORE` per core (at least :data:`MIN_WORKER_CAP`).
+
+    Raises:
+        ConfigError: fewer than one, or more than the cap (each is a process).
+    """
+    cap = max(MIN_WORKER_CAP, WORKERS_PER_CORE * default_workers())
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= cap:
+        raise ConfigError(f"--workers {n}; expected 1 to {cap} ({WORKERS_PER_CORE} per core "
+                          f"of the {default_workers()} this process may use)", "--workers")
+    return n
+
+
 def make_executor(workers: int | None = None, dask: str | None = None,
                   initializer: Initializer | None = None, initargs: tuple = ()) -> Executor:
     """The executor the command line asks for: Dask when ``dask`` is given, else a process
@@ -362,16 +376,14 @@ def make_executor(workers: int | None = None, dask: str | None = None,
     ones run ``initializer(*initargs)`` once per worker process.
 
     Raises:
-        ConfigError: fewer than one worker.
+        ConfigError: fewer than one worker, or more than :func:`check_workers` allows.
         ValueError: an initializer with ``dask`` (Dask workers are not started here).
     """
     if dask:
         if initializer is not None:
             raise ValueError("a worker initializer needs a local executor")
         return DaskExecutor(dask, workers)
-    n = default_workers() if workers is None else workers
-    if n < 1:
-        raise ConfigError(f"--workers {n}; expected >= 1", "--workers")
+    n = check_workers(default_workers() if workers is None else workers)
     if n == 1:
         return SerialExecutor(initializer, initargs)
     return PoolExecutor(n, initializer, initargs)
