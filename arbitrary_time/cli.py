@@ -492,7 +492,7 @@ def report_robot(model) -> None:
 
 
 def _folders(paths) -> list[str]:
-    return [str(Path(p).expanduser().resolve()) for p in paths or ()]
+    return [os.path.realpath(Path(p).expanduser()) for p in paths or ()]  # a loop: as given
 
 
 COMMANDS = {"run": _cmd_run, "list": _cmd_list, "check": _cmd_check, "paper": _cmd_paper,

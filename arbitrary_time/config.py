@@ -285,7 +285,7 @@ def config_from_table(data: dict[str, Any], folder: Path, where: str,
     if isinstance(plant, dict) and isinstance(plant.get("urdf"), str) and \
             (plant["urdf"].endswith(".urdf") or "/" in plant["urdf"]) and \
             not Path(plant["urdf"]).is_absolute():
-        plant["urdf"] = str((folder / plant["urdf"]).resolve())
+        plant["urdf"] = os.path.realpath(folder / plant["urdf"])
     ref = data.get("reference_params")
     if isinstance(ref, dict) and isinstance(ref.get("path"), str) and ref["path"] \
             and not Path(ref["path"]).is_absolute():

@@ -272,7 +272,9 @@ def publish_directory(target: str | Path, contents: Mapping[str, bytes],
     An existing ``target`` is replaced only if it is empty or holds nothing but files named
     in ``contents``, in ``replaceable``, or in the manifest (``.published``, a JSON list of
     names) that every publish writes beside its files, so a folder with other files is never
-    swapped away.
+    swapped away. When ``replaceable`` is given, the manifest vouches for its names only when
+    most of them (more than half) are names this save owns: another kind of folder (a
+    study's, the paper's, a run's) is never taken for an earlier save of this one.
     The caller should hold :func:`output_lock` on ``target``.
 
     Raises:
@@ -313,7 +315,7 @@ def staged_directory(target: str | Path,
         target.parent.mkdir(parents=True, exist_ok=True)
         _recover(target)
         if os.path.lexists(target):
-            _check_replaceable(target, set(replaceable))
+            _check_replaceable(target, set(replaceable), bool(replaceable))
         new = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.new-"))
     except OSError as exc:
         raise _io_error("save the results", exc, target) from exc
@@ -322,7 +324,7 @@ def staged_directory(target: str | Path,
         try:
             names = sorted(p.name for p in new.iterdir())
             if os.path.lexists(target):
-                _check_replaceable(target, set(replaceable) | set(names))
+                _check_replaceable(target, set(replaceable) | set(names), bool(replaceable))
             os.chmod(new, 0o777 & ~_current_umask())
             for name in names:
                 _fsync_file(new / name)
@@ -346,10 +348,13 @@ def _fsync_file(path: Path) -> None:
         os.close(fd)
 
 
-def _check_replaceable(target: Path, owned: set[str]) -> None:
+def _check_replaceable(target: Path, owned: set[str], declared: bool = True) -> None:
     if target.is_symlink() or not target.is_dir():
         raise OutputError("the output path exists and is not a folder", str(target))
-    owned = owned | _manifest(target) | {MANIFEST}
+    listed = _manifest(target)
+    if not declared or 2 * len(listed & owned) > len(listed):  # an earlier save of this kind
+        owned = owned | listed
+    owned = owned | {MANIFEST}
     foreign = sorted(p.name for p in target.iterdir()
                      if p.name not in owned and not _LEFTOVER.fullmatch(p.name))
     if foreign:

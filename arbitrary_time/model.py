@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import functools
 import hashlib
+import os
 import warnings
 from pathlib import Path
 from typing import Any, NamedTuple, Sequence
@@ -451,7 +452,7 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
     if allow_bad_inertia is not None:
         warnings.warn("allow_bad_inertia is retired: inertia defects load by default and "
                       "strict=True refuses them", DeprecationWarning, stacklevel=2)
-    extra_dirs = [Path(d).expanduser().resolve() for d in package_dirs]
+    extra_dirs = [Path(os.path.realpath(Path(d).expanduser())) for d in package_dirs]
     options = {"lock": None if lock is None else list(lock), "gravity": gravity,
                "strict": bool(strict), "repair_inertia": bool(repair_inertia),
                "package_dirs": [str(d) for d in extra_dirs]}

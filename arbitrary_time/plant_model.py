@@ -35,6 +35,7 @@ from .parameters import Params, param
 from .urdf_validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS, MIN_BODY_MASS
 
 OWNER = "plant"
+MIN_SCALE, MAX_SCALE = 1e-6, 1e6  # mass_scale and inertia_scale factors
 
 
 class PlantParams(Params):
@@ -136,6 +137,13 @@ def build_plant(model: RobotModel, params: PlantParams,
         raise ConfigError(f"unknown payload frame {params.payload_frame!r}; the robot's frames "
                           f"include {', '.join(f.name for f in list(pm.frames)[1:9])}",
                           "plant.payload_frame")
+    if not np.all(np.abs(params.payload_offset) <= MAX_LENGTH):
+        raise ParameterError("payload_offset", list(params.payload_offset),
+                             f"offsets within ±{MAX_LENGTH:g} m", OWNER)
+    for name in ("mass_scale", "inertia_scale"):
+        if not all(MIN_SCALE <= x <= MAX_SCALE for x in getattr(params, name)):
+            raise ParameterError(name, list(getattr(params, name)),
+                                 f"factors within [{MIN_SCALE:g}, {MAX_SCALE:g}]", OWNER)
     if params.payload_mass > MAX_MASS:
         raise ParameterError("payload_mass", params.payload_mass, f"at most {MAX_MASS:g} kg",
                              OWNER)
@@ -162,9 +170,6 @@ def build_plant(model: RobotModel, params: PlantParams,
     if params.payload_mass > 0:
         frame_name = params.payload_frame or base.default_ee_frame()
         frame = pm.frames[pm.getFrameId(frame_name)]
-        if not np.all(np.abs(params.payload_offset) <= MAX_LENGTH):
-            raise ParameterError("payload_offset", list(params.payload_offset),
-                                 f"offsets within ±{MAX_LENGTH:g} m", OWNER)
         at = frame.placement * pin.SE3(np.eye(3), np.asarray(params.payload_offset, float))
         point = pin.Inertia(params.payload_mass, np.zeros(3), np.zeros((3, 3)))
         joint = frame.parentJoint

@@ -41,7 +41,6 @@ from arbitrary_time.sweep import spec as spec_module
 from arbitrary_time.sweep.certify import shipped_spec
 from arbitrary_time.sweep.runs import OUTCOME_FILE
 from arbitrary_time.testing import SPECIAL_FILE_KINDS, make_special_file
-from arbitrary_time.user_functions import allow_imports
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "arbitrary_time"
@@ -174,7 +173,7 @@ def test_special_spec_files_are_refused_at_once(tmp_path, kind, command, capsys)
 def test_a_spec_over_the_size_limit_is_refused(tmp_path, capsys):
     path = spec_file(tmp_path / "big.toml")
     with path.open("a") as f:
-        f.write("#" * (spec_module.MAX_SPEC_BYTES + 1) + "\n")
+        f.write("#" * 2**21 + "\n")  # 2 MiB of comment, above the 1 MiB limit
     code, _, err = cli(["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run"], capsys)
     assert code == EXIT_BAD_INPUT and "larger than the limit" in err
 
@@ -297,6 +296,8 @@ def test_functions_run_only_when_allowed(evil_folder, capsys, monkeypatch):
     assert code == EXIT_BAD_INPUT and "--allow-functions" in err and not marker.exists()
     config = SimulationConfig(duration=0.01, environment="function",
                               environment_params={"function": "evil:f"})
+    from arbitrary_time.user_functions import allow_imports
+
     with pytest.raises(ConfigError, match="allow_imports"):
         simulate(config)
     assert not marker.exists()

@@ -323,14 +323,18 @@ def _preflight(address: str, timeout: float) -> None:
     from urllib.parse import urlsplit
 
     parts = urlsplit(address)
-    if parts.scheme != "tcp":
-        return
+    if parts.scheme not in ("tcp", "tls"):
+        raise ConfigError(f"--dask {address!r}: give tcp://host:port, tls://host:port or "
+                          f"'local'", "--dask")
     try:
         host, port = parts.hostname, parts.port
     except ValueError as exc:
         raise ConfigError(f"--dask {address!r}: {exc}", "--dask") from None
     if not host or port is None:
         raise ConfigError(f"--dask {address!r}: give tcp://host:port", "--dask")
+    if parts.scheme == "tls":
+        _tls_preflight(host, port, address, timeout)
+        return
     deadline = time.monotonic() + timeout
     head = b""
     try:
@@ -367,6 +371,30 @@ def check_workers(n: int) -> int:
         raise ConfigError(f"--workers {n}; expected 1 to {cap} ({WORKERS_PER_CORE} per core "
                           f"of the {default_workers()} this process may use)", "--workers")
     return n
+
+
+def _tls_preflight(host: str, port: int, address: str, timeout: float) -> None:
+    """For ``tls://``: a TLS handshake (no certificate checks) must start within ``timeout``
+    seconds. An alert (e.g. the scheduler wants a client certificate) shows a TLS server and
+    is left to Dask; silence or a closed connection is refused here.
+    """
+    import socket
+    import ssl
+
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    context.check_hostname = False
+    context.verify_mode = ssl.CERT_NONE
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as raw, \
+                context.wrap_socket(raw, do_handshake_on_connect=False) as sock:
+            sock.settimeout(timeout)
+            with contextlib.suppress(ssl.SSLError):
+                sock.do_handshake()
+    except TimeoutError:
+        raise ConfigError(f"cannot reach the Dask scheduler: no TLS handshake within "
+                          f"{timeout:g} s", address) from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
 
 
 def make_executor(workers: int | None = None, dask: str | None = None,

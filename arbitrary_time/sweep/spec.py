@@ -198,19 +198,20 @@ def parse_spec(data: Mapping[str, Any], folder: Path | None = None,
             seen[key] = i
     points = build_points(base, axes, progress=progress)
     check_blocks(points, tuple(keep))
-    identity = spec_identity(base, tables, keep, seed, name)
+    identity = spec_identity(base, tables, keep, seed)
     return SweepSpec(name, base, axes, tuple(keep), points, source, identity)
 
 
 def spec_identity(base: SimulationConfig, axes: Sequence[Mapping[str, Any]],
-                  keep: Sequence[str], seed: int, name: str) -> str:
-    """SHA-256 of what a spec asks for, apart from a sample axis's count (its first N samples
-    are the same for every count, so a reduced certificate shares the full one's folder).
+                  keep: Sequence[str], seed: int) -> str:
+    """SHA-256 of what a spec asks for, apart from its name (a label) and a sample axis's
+    count (its first N samples are the same for every count, so a reduced certificate shares
+    the full one's folder).
     """
     plain = [{k: v for k, v in a.items() if not ("sample" in a and k == "samples")}
              for a in axes]
     text = json.dumps({"base": base.to_dict(), "axes": plain, "keep": sorted(keep),
-                       "seed": seed, "name": name}, sort_keys=True, default=repr)
+                       "seed": seed}, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
