@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -15,6 +16,9 @@ from .integrators import INTEGRATORS
 from .parameters import Params, param
 
 MAX_CONFIG_BYTES = 2**20
+BLOCK_FIELDS = frozenset({"observer", "observer_params", "controller", "controller_params",
+                          "environment", "environment_params", "reference", "reference_params",
+                          "admittance_model", "admittance_params"})
 if TYPE_CHECKING:
     from .plant_model import PlantParams
     from .sensors import SensorParams
@@ -178,6 +182,40 @@ class SimulationConfig(Params):
         except TypeError as exc:
             raise ConfigError(str(exc), "config") from exc
 
+    def updated(self, changes: Mapping[str, Any]) -> "SimulationConfig":
+        """A copy with ``changes`` ({field: value}) checked alone, what a sweep does per run:
+        each changed field against its declaration, then the sections those fields belong to
+        (a block with its parameters, the reference with the admittance model, ``[plant]``,
+        ``[sensor]``, ``torque_limit``), not the whole configuration again. Equal to
+        ``replace(**changes)``; the old top-level noise keys go through :meth:`replace`.
+
+        Raises:
+            ConfigError: an unknown field or an invalid value.
+        """
+        if {"noise_q", "noise_dq"} & set(changes):
+            return self.replace(**changes)
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise ConfigError(f"unknown configuration key(s) {unknown}; valid keys: "
+                              f"{', '.join(fields)}", "config")
+        new = copy.copy(self)
+        for name, value in changes.items():
+            new.__dict__[name] = new._checked(fields[name],
+                                              tuple(value) if isinstance(value, list) else value)
+        names = set(changes)
+        if "robot" in names and (not isinstance(new.robot, str) or not new.robot):
+            raise ParameterError("robot", new.robot, "a robot name or URDF path", "config")
+        if "torque_limit" in names:
+            new.__dict__["torque_limit"] = _torque_limit(new.torque_limit)
+        if names & BLOCK_FIELDS:
+            new._validate_blocks()
+        if "plant" in names:
+            new.plant_params  # noqa: B018  (validates the [plant] table)
+        if "sensor" in names:
+            new.sensor_params  # noqa: B018  (validates the [sensor] table)
+        return new
+
     def replace(self, **changes: Any) -> "SimulationConfig":
         """A copy with some fields changed (validated)."""
         return self.from_mapping(changes, base=self)
@@ -185,14 +223,17 @@ class SimulationConfig(Params):
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON/TOML-friendly dict (tuples as lists, None kept)."""
         out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, tuple):
+        for name in _FIELD_NAMES:
+            v = self.__dict__[name]
+            if type(v) is tuple:
                 v = list(v)
-            elif isinstance(v, Mapping):
-                v = {k: list(x) if isinstance(x, tuple) else x for k, x in v.items()}
-            out[f.name] = v
+            elif isinstance(v, dict):  # a table (normalized to a dict by its check)
+                v = {k: list(x) if type(x) is tuple else x for k, x in v.items()}
+            out[name] = v
         return out
+
+
+_FIELD_NAMES = tuple(SimulationConfig.field_names())
 
 
 def block_registries() -> dict[str, Mapping[str, Any]]:

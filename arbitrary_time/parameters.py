@@ -86,44 +86,49 @@ class Params:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            meta = f.metadata
-            kind = meta.get("kind")
-            if kind == "custom":
-                continue
-            if kind == "table":
-                object.__setattr__(self, f.name, table(value, f.name))
-            elif kind == "names":
-                if value is not None:
-                    items = value if isinstance(value, (list, tuple)) else (value,)
-                    object.__setattr__(self, f.name, tuple(str(x) for x in items))
-            elif meta.get("choices"):
-                if value not in meta["choices"]:
-                    raise ParameterError(f.name, value, f"one of {list(meta['choices'])}",
-                                         self.owner)
-            elif isinstance(f.default, bool):
-                if not isinstance(value, bool):
-                    raise ParameterError(f.name, value, "true or false", self.owner)
-            elif isinstance(value, (list, tuple)) and not _takes_values(f):
-                raise ParameterError(f.name, list(value), "one number, not a list", self.owner)
-            elif isinstance(f.default, tuple) or isinstance(value, (list, tuple)):
-                if not isinstance(value, (list, tuple)):
-                    value = (value,)
-                items = tuple(_check_number(self.owner, f"{f.name}[{i}]", v, meta["check"])
-                              for i, v in enumerate(value))
-                object.__setattr__(self, f.name, items)
-            elif f.default is None and value is None:
-                continue
-            elif isinstance(f.default, str):
-                if not isinstance(value, str):
-                    raise ParameterError(f.name, value, "a string", self.owner)
-            else:
-                val = _check_number(self.owner, f.name, value, meta.get("check", "any"))
-                if isinstance(f.default, int) and not isinstance(f.default, bool):
-                    if val != int(val):
-                        raise ParameterError(f.name, value, "a whole number", self.owner)
-                    val = int(val)
-                object.__setattr__(self, f.name, val)
+            object.__setattr__(self, f.name, self._checked(f, getattr(self, f.name)))
+
+    def _checked(self, f: dataclasses.Field, value: Any) -> Any:
+        """``value`` of field ``f`` checked against its declaration, in its normal form."""
+        meta = f.metadata
+        kind = meta.get("kind")
+        if kind == "custom":
+            return value
+        if kind == "table":
+            return table(value, f.name)
+        if kind == "names":
+            if value is None:
+                return None
+            items = value if isinstance(value, (list, tuple)) else (value,)
+            return tuple(str(x) for x in items)
+        if meta.get("choices"):
+            if value not in meta["choices"]:
+                raise ParameterError(f.name, value, f"one of {list(meta['choices'])}",
+                                     self.owner)
+            return value
+        if isinstance(f.default, bool):
+            if not isinstance(value, bool):
+                raise ParameterError(f.name, value, "true or false", self.owner)
+            return value
+        if isinstance(value, (list, tuple)) and not _takes_values(f):
+            raise ParameterError(f.name, list(value), "one number, not a list", self.owner)
+        if isinstance(f.default, tuple) or isinstance(value, (list, tuple)):
+            if not isinstance(value, (list, tuple)):
+                value = (value,)
+            return tuple(_check_number(self.owner, f"{f.name}[{i}]", v, meta["check"])
+                         for i, v in enumerate(value))
+        if f.default is None and value is None:
+            return value
+        if isinstance(f.default, str):
+            if not isinstance(value, str):
+                raise ParameterError(f.name, value, "a string", self.owner)
+            return value
+        val = _check_number(self.owner, f.name, value, meta.get("check", "any"))
+        if isinstance(f.default, int) and not isinstance(f.default, bool):
+            if val != int(val):
+                raise ParameterError(f.name, value, "a whole number", self.owner)
+            return int(val)
+        return val
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> Self:

@@ -368,8 +368,9 @@ def check_workers(n: int) -> int:
     """
     cap = max(MIN_WORKER_CAP, WORKERS_PER_CORE * default_workers())
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= cap:
-        raise ConfigError(f"--workers {n}; expected 1 to {cap} ({WORKERS_PER_CORE} per core "
-                          f"of the {default_workers()} this process may use)", "--workers")
+        raise ConfigError(f"--workers {n}; expected >= 1 and at most {cap} ({WORKERS_PER_CORE} "
+                          f"per core of the {default_workers()} this process may use)",
+                          "--workers")
     return n
 
 

@@ -472,6 +472,13 @@ def build_points(base: SimulationConfig, axes: Sequence[Axis],
     sizes = [len(a.points) for a in axes]
     total = math.prod(sizes)
     _check_count(total)
+    for i, axis in enumerate(axes):
+        seen: dict[str, int] = {}
+        for k, point in enumerate(axis.points):
+            first = seen.setdefault(repr(point), k)
+            if first != k:
+                raise ConfigError(f"positions {first} and {k} of the axis are one value: runs "
+                                  f"with the same configuration", f"axis[{i}]")
     groups = axis_groups(axes)
     strides = [math.prod(sizes[i + 1:]) for i in range(len(axes))]
     work = sum(math.prod(sizes[i] for i in g) for g in groups) + total
@@ -519,8 +526,17 @@ def _values(axes: Sequence[Axis], where: Sequence[int]) -> dict[str, Any]:
 
 def _resolve_run(base: SimulationConfig, values: Mapping[str, Any],
                  index: int) -> SimulationConfig:
+    """``resolve(base, values)``, checking only the fields the values set and their sections
+    (:meth:`SimulationConfig.updated`), naming the run in an error.
+    """
+    changes: dict[str, Any] = {}
     try:
-        return resolve(base, values)
+        for key, value in values.items():
+            head = key.split(".", 1)[0]
+            if "." in key and head not in changes:
+                changes[head] = getattr(base, head)
+            set_key(changes, key, value)
+        return base.updated(changes)
     except ArbitraryTimeError as exc:
         raise ConfigError(f"run {index} ({_describe(values)}): {exc}", "axis") from None
 
