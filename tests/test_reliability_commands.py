@@ -31,6 +31,7 @@ from arbitrary_time.exceptions import (
     EXIT_OK,
     EXIT_TERMINATED,
     ConfigError,
+    OutputError,
     OutputLocked,
     SimulationDiverged,
 )
@@ -233,6 +234,27 @@ def test_a_reduced_certificate_shares_the_full_ones_folder(tmp_path, capsys):
     assert code == EXIT_OK and "1 stored earlier" in text, err
 
 
+def test_a_published_folder_of_another_kind_is_never_replaced(tmp_path):
+    from arbitrary_time.files import staged_directory
+    from arbitrary_time.study import study_files
+
+    run = tmp_path / "run"
+    assert main(["run", "--robot", "twolink", "--duration", "0.02", "--quiet", "--out",
+                 str(run)]) == EXIT_OK
+    with pytest.raises(OutputError, match="not a run's"):
+        with staged_directory(run, study_files()) as stage:  # what `study --out run` does
+            (stage / "study.csv").write_text("x")
+    assert SimulationResult.load(run).n_samples > 0
+    study = tmp_path / "study"
+    with staged_directory(study, study_files()) as stage:
+        for name in ("study.csv", "study.json", "report.md"):
+            (stage / name).write_text("x")
+    result = SimulationResult.load(run)
+    with pytest.raises(OutputError):  # what `run --out study` does
+        result.save(study)
+    assert (study / "study.csv").read_text() == "x"
+
+
 def test_a_sweep_holds_its_folder_locked(tmp_path):
     import fcntl
 
@@ -357,6 +379,14 @@ def test_huge_counts_are_refused_before_allocation(axis):
     assert time.monotonic() - start < 5
 
 
+def test_an_axis_repeating_a_value_is_refused_before_validating_its_runs():
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match="positions 0 and 1 .* same configuration"):
+        parse_spec({"base": BASE, "axis": [{"key": "initial_offset",
+                                            "linspace": [0.2, 0.2, 10**6]}]})
+    assert time.monotonic() - start < 10
+
+
 def test_large_sweeps_validate_each_section_once_with_progress(monkeypatch, capsys):
     calls = []
     original = spec_module._resolve_run
@@ -423,6 +453,20 @@ def test_broken_dask_endpoints_are_unreachable_within_a_deadline(reply):
         with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
             DaskExecutor(address, timeout=1.0)
         assert time.monotonic() - start < 1.0 + DASK_GRACE + 1
+
+
+def test_a_silent_tls_endpoint_and_other_schemes_are_refused():
+    pytest.importorskip("distributed", reason="Dask distributed is not installed")
+    from arbitrary_time.sweep.executors import DaskExecutor
+
+    with local_server(None) as address:
+        start = time.monotonic()
+        with pytest.raises(ConfigError, match="no TLS handshake"):
+            DaskExecutor(address.replace("tcp://", "tls://"), timeout=1.0)
+        assert time.monotonic() - start < 3
+    for address in ("ws://127.0.0.1:1", "inproc://x", "tcp://127.0.0.1:abc"):
+        with pytest.raises(ConfigError, match="--dask"):
+            DaskExecutor(address, timeout=1.0)
 
 
 def test_dask_junk_through_the_command_line_is_exit_3(tmp_path, capsys):
@@ -523,6 +567,9 @@ def urdf_chain(path: Path, joints: int, mass: str = "1") -> Path:
     ("mass_scale", "mass_scale"),
     ("payload_mass", "payload_mass"),
     ("payload_frame", "unknown payload frame"),
+    ("payload_offset", "payload_offset"),
+    ("inertia_scale", "inertia_scale"),
+    ("plant_urdf_loop", "symlink loop"),
 ])
 def test_smaller_bad_inputs_are_clear_errors(tmp_path, case, needle, capsys):
     args = ["run", "--duration", "0.02", "--quiet", "--out", str(tmp_path / "o")]
@@ -537,9 +584,15 @@ def test_smaller_bad_inputs_are_clear_errors(tmp_path, case, needle, capsys):
     elif case.startswith("urdf"):
         joints, mass = (2000, "1") if case == "urdf_2000_joints" else (2, "1e-320")
         args += ["--urdf", str(urdf_chain(tmp_path / "arm.urdf", joints, mass))]
+    elif case == "plant_urdf_loop":  # resolving the path must not raise RuntimeError
+        (tmp_path / "loop.urdf").symlink_to("loop.urdf")
+        (tmp_path / "c.toml").write_text('robot = "twolink"\n[plant]\nurdf = "loop.urdf"\n')
+        args += ["--config", str(tmp_path / "c.toml")]
     else:
         value = {"mass_scale": "mass_scale=1e300", "payload_mass": "payload_mass=1e300",
-                 "payload_frame": "payload_frame=no_such_frame"}[case]
+                 "payload_frame": "payload_frame=no_such_frame",
+                 "payload_offset": "payload_offset=1e9", "inertia_scale": "inertia_scale=1e-300"
+                 }[case]
         args += ["--robot", "twolink", "--plant-param", value]
     start = time.monotonic()
     code, _, err = cli(args, capsys)
