@@ -100,8 +100,9 @@ class SweepSpec:
         keep: arrays stored per run; () stores every recorded array.
         points: every run, in order.
         source: the spec file, or "".
-        identity: digest of what the spec asks for apart from a sample axis's count (the
-            first N samples are the same for any count), naming a sweep folder's owner.
+        identity: digest of what the spec asks for apart from its name and a sample axis's
+            count (the first N samples are the same for any count), naming a sweep folder's
+            owner.
         text: the spec file's bytes (copied beside the runs), or b"".
     """
 
