@@ -450,9 +450,10 @@ def test_broken_dask_endpoints_are_unreachable_within_a_deadline(reply):
 
     with local_server(reply) as address:
         start = time.monotonic()
-        with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
+        with pytest.raises(ConfigError, match="cannot reach the Dask scheduler") as info:
             DaskExecutor(address, timeout=1.0)
         assert time.monotonic() - start < 1.0 + DASK_GRACE + 1
+        assert str(info.value).count("cannot reach") == 1
 
 
 def test_a_silent_tls_endpoint_and_other_schemes_are_refused():

@@ -350,6 +350,8 @@ def _preflight(address: str, timeout: float) -> None:
                     raise ConfigError("cannot reach the Dask scheduler: it closed the "
                                       "connection without a handshake", address)
                 head += chunk
+    except ConfigError:
+        raise
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
     size = int.from_bytes(head, "little")
