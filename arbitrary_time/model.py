@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import functools
 import hashlib
+import os
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
@@ -111,7 +112,11 @@ class RobotModel:
                  geometry_models: dict[str, pin.GeometryModel] | None = None,
                  expanded: pin.Model | None = None, chains: Sequence[Mimic] = ()) -> None:
         self.model = model
-        self.data = model.createData()
+        try:
+            self.data = model.createData()
+        except MemoryError:
+            raise ModelLoadError(f"not enough memory for the dynamics buffers of {model.nv} "
+                                 f"joints", source) from None
         self.source = source
         self.urdf_path = urdf_path
         self.urdf_text = urdf_text
@@ -466,7 +471,7 @@ def load_robot(source: str | Path | pin.Model, *, lock: Sequence[str] | None = N
     if allow_bad_inertia is not None:
         warnings.warn("allow_bad_inertia is retired: inertia defects load by default and "
                       "strict=True refuses them", DeprecationWarning, stacklevel=2)
-    extra_dirs = [Path(d).expanduser().resolve() for d in package_dirs]
+    extra_dirs = [Path(os.path.realpath(Path(d).expanduser())) for d in package_dirs]
     options = {"lock": None if lock is None else list(lock), "gravity": gravity,
                "strict": bool(strict), "repair_inertia": bool(repair_inertia),
                "package_dirs": [str(d) for d in extra_dirs]}

@@ -31,6 +31,7 @@ from numba import njit
 from .exceptions import ConfigError, ParameterError
 from .model import RobotModel, load_robot
 from .parameters import Params, param
+from .urdf_validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS, MIN_BODY_MASS
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -38,6 +39,7 @@ else:
     from .lazy_import import pin
 
 OWNER = "plant"
+MIN_SCALE, MAX_SCALE = 1e-6, 1e6  # mass_scale and inertia_scale factors
 
 
 class PlantParams(Params):
@@ -143,16 +145,36 @@ def _per_body(values: tuple, name: str, n: int, width: int = 1) -> np.ndarray:
     return arr.reshape(n, width)
 
 
-def scaled_inertias(inertias: list[pin.Inertia], params: PlantParams) -> list[pin.Inertia]:
+def scaled_inertias(inertias: list[pin.Inertia], params: PlantParams,
+                    names: list[str] | None = None) -> list[pin.Inertia]:
     """Each body's inertia with mass_scale, com_offset and inertia_scale applied (module
-    docstring), one per moving body in order.
+    docstring), one per moving body in order; a body driven out of the plausible range of
+    mass, inertia or offset is refused (``names`` label the bodies in the message).
     """
     n = len(inertias)
+    for name in ("mass_scale", "inertia_scale"):
+        if not all(MIN_SCALE <= x <= MAX_SCALE for x in getattr(params, name)):
+            raise ParameterError(name, list(getattr(params, name)),
+                                 f"factors within [{MIN_SCALE:g}, {MAX_SCALE:g}]", OWNER)
     scale = _per_body(params.mass_scale, "mass_scale", n)[:, 0]
     kappa = _per_body(params.inertia_scale, "inertia_scale", n)[:, 0]
     shift = _per_body(params.com_offset, "com_offset", n, 3)
-    return [pin.Inertia(s * old.mass, old.lever + c, k * s * old.inertia)
-            for old, s, k, c in zip(inertias, scale, kappa, shift)]
+    out = []
+    for i, (old, s, k, c) in enumerate(zip(inertias, scale, kappa, shift)):
+        mass = s * old.mass
+        if old.mass > 0 and not MIN_BODY_MASS <= mass <= MAX_MASS:
+            label = names[i] if names else f"body {i + 1}"
+            raise ParameterError("mass_scale", list(params.mass_scale),
+                                 f"body masses within [{MIN_BODY_MASS:g}, {MAX_MASS:g}] kg "
+                                 f"({label}: {mass:g} kg)", OWNER)
+        if not np.all(np.abs(k * s * old.inertia) <= MAX_INERTIA):
+            raise ParameterError("inertia_scale", list(params.inertia_scale),
+                                 f"inertia components at most {MAX_INERTIA:g} kg m^2", OWNER)
+        if not np.all(np.abs(c) <= MAX_LENGTH):
+            raise ParameterError("com_offset", list(params.com_offset),
+                                 f"offsets within ±{MAX_LENGTH:g} m", OWNER)
+        out.append(pin.Inertia(mass, old.lever + c, k * s * old.inertia))
+    return out
 
 
 def build_plant(model: RobotModel, params: PlantParams,
@@ -175,13 +197,22 @@ def build_plant(model: RobotModel, params: PlantParams,
             raise ConfigError(f"the plant URDF has joints {list(base.joint_names)}, the model "
                               f"{list(model.joint_names)}; they must be the same", "plant.urdf")
     pm = pin.Model(base.model)
-    for j, inertia in enumerate(scaled_inertias(list(pm.inertias)[1:], params), start=1):
+    if params.payload_frame and not pm.existFrame(params.payload_frame):
+        raise ConfigError(f"unknown payload frame {params.payload_frame!r}; the robot's frames "
+                          f"include {', '.join(f.name for f in list(pm.frames)[1:9])}",
+                          "plant.payload_frame")
+    if not np.all(np.abs(params.payload_offset) <= MAX_LENGTH):
+        raise ParameterError("payload_offset", list(params.payload_offset),
+                             f"offsets within ±{MAX_LENGTH:g} m", OWNER)
+    if params.payload_mass > MAX_MASS:
+        raise ParameterError("payload_mass", params.payload_mass, f"at most {MAX_MASS:g} kg",
+                             OWNER)
+    for j, inertia in enumerate(scaled_inertias(list(pm.inertias)[1:], params,
+                                                list(pm.names)[1:]), start=1):
         pm.inertias[j] = inertia
     where = ""
     if params.payload_mass > 0:
         frame_name = params.payload_frame or base.default_ee_frame()
-        if not pm.existFrame(frame_name):
-            raise ConfigError(f"unknown payload frame {frame_name!r}", "plant.payload_frame")
         frame = pm.frames[pm.getFrameId(frame_name)]
         at = frame.placement * pin.SE3(np.eye(3), np.asarray(params.payload_offset, float))
         point = pin.Inertia(params.payload_mass, np.zeros(3), np.zeros((3, 3)))

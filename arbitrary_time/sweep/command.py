@@ -24,6 +24,10 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
                    help="also redo stored runs that diverged or failed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.add_argument("--allow-functions", action="store_true",
+                   help="let the spec import and run the Python functions it names "
+                        "(function = 'module:name'); without it such a spec is refused. The "
+                        "working folder is not searched: use PYTHONPATH")
 
 
 def add_sweep_parser(sub: Any, formatter: type) -> None:
@@ -46,7 +50,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .runner import run_sweep
     from .spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, progress=not args.quiet)
     if args.dry_run:
         print(dry_run_text(spec, Path(args.out), args.workers, args.dask))
         return EXIT_OK
@@ -154,7 +158,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .executors import make_executor
 
     path = Path(args.spec) if args.spec else shipped_spec(args.robot)
-    spec = certificate_spec(path, args.samples)
+    spec = certificate_spec(path, args.samples, progress=not args.quiet)
     out = Path(args.out) if args.out else Path("atc-certify") / (
         Path(args.spec).stem if args.spec else args.robot)
     warm_up(spec, quiet=args.quiet)

@@ -21,6 +21,7 @@ ones abandoned), which is what an interrupted sweep or job does.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -35,6 +36,11 @@ Initializer = Callable[..., None]
 DASK_HINT = 'pip install "arbitrary-time[cluster]"'
 DASK_LOCAL = "local"
 POLL_INTERVAL = 0.5  # [s] between two ticks while results are awaited
+DASK_TIMEOUT = 10.0  # [s] to connect to a Dask scheduler and complete its handshake
+DASK_GRACE = 5.0  # [s] more before a scheduler that never answers is given up
+MAX_HANDSHAKE_BYTES = 2**24  # a Dask handshake is a few hundred bytes
+WORKERS_PER_CORE = 8  # most local worker processes per usable core
+MIN_WORKER_CAP = 32  # ... but this many are always allowed
 
 
 def process_context() -> Any:
@@ -107,14 +113,34 @@ class SerialExecutor(Executor):
             yield result
 
 
-def _worker_init(initializer: Initializer | None, initargs: tuple) -> None:
-    """Pool workers leave Ctrl-C and SIGTERM handling to the parent, then run the caller's
-    initializer.
+def _worker_init(initializer: Initializer | None, initargs: tuple, parent: int) -> None:
+    """Pool workers leave Ctrl-C and SIGTERM handling to the parent and end with it (a
+    killed parent leaves no worker that finishes its run and prints a traceback into a
+    closed pipe), then run the caller's initializer.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _end_with_parent(parent)
     if initializer is not None:
         initializer(*initargs)
+
+
+PR_SET_PDEATHSIG = 1  # Linux prctl option: a signal this process gets when its parent ends
+
+
+def _end_with_parent(parent: int) -> None:
+    """Ask Linux to send SIGTERM to this process when its parent ends (elsewhere: nothing)."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent ended before the request was made
+        os._exit(0)
 
 
 class PoolExecutor(Executor):
@@ -122,12 +148,10 @@ class PoolExecutor(Executor):
 
     def __init__(self, workers: int, initializer: Initializer | None = None,
                  initargs: tuple = ()) -> None:
-        if workers < 1:
-            raise ConfigError(f"workers = {workers}; expected >= 1", "--workers")
-        self.workers = workers
+        self.workers = check_workers(workers)
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
         self._pool: Any = process_context().Pool(workers, initializer=_worker_init,
-                                                 initargs=(initializer, initargs))
+                                                 initargs=(initializer, initargs, os.getpid()))
 
     def imap(self, fn: Work, tasks: Iterable[Any], tick: Tick | None = None) -> Iterator[Any]:
         # multiprocessing.Pool replaces a dead worker but never re-runs its task, so the
@@ -181,7 +205,8 @@ class DaskExecutor(Executor):
         ConfigError: ``distributed`` is not installed, or the scheduler cannot be reached.
     """
 
-    def __init__(self, address: str, workers: int | None = None) -> None:
+    def __init__(self, address: str, workers: int | None = None,
+                 timeout: float = DASK_TIMEOUT) -> None:
         try:
             from distributed import Client, LocalCluster
         except ImportError:
@@ -192,7 +217,7 @@ class DaskExecutor(Executor):
         self._futures: list[Any] = []
         try:
             if address == DASK_LOCAL:
-                n = workers or default_workers()
+                n = check_workers(workers or default_workers())
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1,
                                              processes=True, host="127.0.0.1",
                                              dashboard_address=None)
@@ -202,14 +227,15 @@ class DaskExecutor(Executor):
                 if "://" not in address:
                     raise ConfigError(f"--dask {address!r}: give tcp://host:port or 'local'",
                                       "--dask")
-                self._client = Client(address, timeout="10s")
+                self._client, info = _connect(Client, address, timeout)
                 self.description = f"the Dask scheduler at {address}"
         except ConfigError:
             raise
         except (OSError, TimeoutError) as exc:
             self.shutdown()
             raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
-        info = self._client.scheduler_info()
+        if self._cluster is not None:
+            info = self._client.scheduler_info()
         self.workers = max(1, sum(w.get("nthreads", 1)
                                   for w in info.get("workers", {}).values()))
 
@@ -245,6 +271,135 @@ class DaskExecutor(Executor):
             self._cluster = None
 
 
+def _connect(client_class: Any, address: str, timeout: float) -> tuple[Any, dict[str, Any]]:
+    """(a client of the scheduler at ``address``, the scheduler's info), within ``timeout``
+    seconds (plus a grace of :data:`DASK_GRACE`) whatever the other end does.
+
+    The connection and handshake run in a helper thread: a server that accepts and never
+    answers, sends junk (which Dask may read as a frame of petabytes), or closes at once
+    gives the same error instead of a hang or an internal error.
+
+    Raises:
+        ConfigError: "cannot reach the Dask scheduler", with the cause.
+    """
+    import threading
+
+    _preflight(address, timeout)
+    box: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            client = client_class(address, timeout=f"{timeout}s", set_as_default=False)
+            box["client"] = client
+            box["info"] = client.scheduler_info()
+        except BaseException as exc:  # noqa: B036  (any failure is "cannot reach")
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + DASK_GRACE)
+    if thread.is_alive() or "error" in box:
+        if "client" in box:
+            with contextlib.suppress(Exception):
+                box["client"].close(timeout=1)
+        cause = f"no answer within {timeout + DASK_GRACE:g} s" if thread.is_alive() else \
+            f"{type(box['error']).__name__}: {box['error']}"
+        raise ConfigError(f"cannot reach the Dask scheduler: {cause}"[:400], address)
+    return box["client"], box["info"]
+
+
+def _preflight(address: str, timeout: float) -> None:
+    """For ``tcp://host:port``: connect and read the length prefix of the handshake, which a
+    Dask server sends as soon as it accepts (8 bytes, little-endian: the size of the message
+    that follows), within ``timeout`` seconds. A port that accepts and stays silent, or
+    answers with something that is not a small message, is refused before a Dask client is
+    made (a client left half-made by junk would hang for its own timeout when collected).
+
+    Raises:
+        ConfigError: the address cannot be parsed, the connection fails, or nothing arrives.
+    """
+    import select
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme not in ("tcp", "tls"):
+        raise ConfigError(f"--dask {address!r}: give tcp://host:port, tls://host:port or "
+                          f"'local'", "--dask")
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise ConfigError(f"--dask {address!r}: {exc}", "--dask") from None
+    if not host or port is None:
+        raise ConfigError(f"--dask {address!r}: give tcp://host:port", "--dask")
+    if parts.scheme == "tls":
+        _tls_preflight(host, port, address, timeout)
+        return
+    deadline = time.monotonic() + timeout
+    head = b""
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            while len(head) < 8:
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select([sock], [], [], left)[0]:
+                    raise ConfigError(f"cannot reach the Dask scheduler: it accepted the "
+                                      f"connection but sent no handshake within {timeout:g} s",
+                                      address)
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise ConfigError("cannot reach the Dask scheduler: it closed the "
+                                      "connection without a handshake", address)
+                head += chunk
+    except ConfigError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
+    size = int.from_bytes(head, "little")
+    if not 0 < size <= MAX_HANDSHAKE_BYTES:
+        raise ConfigError(f"cannot reach the Dask scheduler: the server at this address does "
+                          f"not speak Dask's protocol (a first message of {size} bytes)",
+                          address)
+
+
+def check_workers(n: int) -> int:
+    """``n`` if it is a sensible number of local worker processes: 1 to
+    :data:`WORKERS_PER_CORE` per core (at least :data:`MIN_WORKER_CAP`).
+
+    Raises:
+        ConfigError: fewer than one, or more than the cap (each is a process).
+    """
+    cap = max(MIN_WORKER_CAP, WORKERS_PER_CORE * default_workers())
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= cap:
+        raise ConfigError(f"--workers {n}; expected >= 1 and at most {cap} ({WORKERS_PER_CORE} "
+                          f"per core of the {default_workers()} this process may use)",
+                          "--workers")
+    return n
+
+
+def _tls_preflight(host: str, port: int, address: str, timeout: float) -> None:
+    """For ``tls://``: a TLS handshake (no certificate checks) must start within ``timeout``
+    seconds. An alert (e.g. the scheduler wants a client certificate) shows a TLS server and
+    is left to Dask; silence or a closed connection is refused here.
+    """
+    import socket
+    import ssl
+
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    context.check_hostname = False
+    context.verify_mode = ssl.CERT_NONE
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as raw, \
+                context.wrap_socket(raw, do_handshake_on_connect=False) as sock:
+            sock.settimeout(timeout)
+            with contextlib.suppress(ssl.SSLError):
+                sock.do_handshake()
+    except TimeoutError:
+        raise ConfigError(f"cannot reach the Dask scheduler: no TLS handshake within "
+                          f"{timeout:g} s", address) from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler: {exc}", address) from None
+
+
 def make_executor(workers: int | None = None, dask: str | None = None,
                   initializer: Initializer | None = None, initargs: tuple = ()) -> Executor:
     """The executor the command line asks for: Dask when ``dask`` is given, else a process
@@ -252,16 +407,14 @@ def make_executor(workers: int | None = None, dask: str | None = None,
     ones run ``initializer(*initargs)`` once per worker process.
 
     Raises:
-        ConfigError: fewer than one worker.
+        ConfigError: fewer than one worker, or more than :func:`check_workers` allows.
         ValueError: an initializer with ``dask`` (Dask workers are not started here).
     """
     if dask:
         if initializer is not None:
             raise ValueError("a worker initializer needs a local executor")
         return DaskExecutor(dask, workers)
-    n = default_workers() if workers is None else workers
-    if n < 1:
-        raise ConfigError(f"--workers {n}; expected >= 1", "--workers")
+    n = check_workers(default_workers() if workers is None else workers)
     if n == 1:
         return SerialExecutor(initializer, initargs)
     return PoolExecutor(n, initializer, initargs)
