@@ -29,6 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from .exceptions import ArbitraryTimeError
+from .files import read_text_bounded
+
 
 @dataclass(frozen=True)
 class MeshFile:
@@ -99,10 +102,10 @@ def _package_name(folder: Path) -> str | None:
     """The ``<name>`` in ``folder/package.xml`` (the folder's name if it has none), or None."""
     manifest = folder / "package.xml"
     try:
-        if not manifest.is_file() or manifest.stat().st_size > 1 << 20:
+        if not manifest.is_file():
             return None
-        text = manifest.read_text(encoding="utf-8", errors="replace")
-    except OSError:
+        text = read_text_bounded(manifest, 1 << 20, "package.xml")
+    except (OSError, ArbitraryTimeError):
         return None
     match = re.search(r"<name>\s*([^<\s]+)\s*</name>", text)
     return match.group(1) if match else folder.name

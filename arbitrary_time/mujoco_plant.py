@@ -79,7 +79,10 @@ def urdf_for_mujoco(robot: RobotModel) -> str:
     import xml.etree.ElementTree as ET
 
     if robot.urdf_path is not None:
-        text = Path(robot.urdf_path).read_text(encoding="utf-8")
+        from .files import read_text_bounded
+        from .urdf_validation import MAX_FILE_BYTES
+
+        text = read_text_bounded(robot.urdf_path, MAX_FILE_BYTES, "URDF", ModelLoadError)
     elif robot.urdf_text is not None:
         text = robot.urdf_text
     else:

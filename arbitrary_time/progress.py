@@ -18,6 +18,9 @@ from typing import IO, Any
 
 from tqdm import tqdm
 
+from .exceptions import ArbitraryTimeError
+from .files import read_text_bounded
+
 COMPILE_NOTICE = ("compiling the simulator's numba kernels (observer, controller, plant "
                   "integrator, recording; once per installation, then cached)")
 """The start of the line :func:`compile_notice` prints."""
@@ -147,8 +150,9 @@ def last_compile_seconds() -> float | None:
     """How long the last compilation took [s], as recorded by :func:`record_compile_seconds`."""
     path = _record_path()
     try:
-        value = json.loads(path.read_text())["seconds"] if path is not None else None
-    except (OSError, ValueError, KeyError, TypeError):
+        value = json.loads(read_text_bounded(path, 4096, "compile record"))["seconds"] \
+            if path is not None else None
+    except (OSError, ArbitraryTimeError, ValueError, KeyError, TypeError):
         return None
     return float(value) if isinstance(value, (int, float)) and value > 0 else None
 

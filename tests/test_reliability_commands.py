@@ -102,6 +102,8 @@ ALLOWED_READS = {
         "writes a member of a zip archive held in memory (io.BytesIO)",
     ("results.py", "_read_member", "archive.open"):
         "reads a member of a zip archive whose bytes read_bytes_bounded already read",
+    ("recording.py", "_from_csv", "np.loadtxt"):
+        "parses text that read_text_bounded already read (io.StringIO)",
 }
 
 
