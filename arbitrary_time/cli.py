@@ -125,6 +125,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                         "URDF's path> for a URDF file)")
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--no-ablations", action="store_true",
+                   help="do not re-run a failing theorem verdict with the ablations that "
+                        "measure its cause (sensor, model, discretization, premise)")
 
 
 def _config_fields() -> list[str]:
@@ -257,7 +260,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise
         finally:
             bar.close()
-        summary = _save_run(result, config, model, out, args.html, html_inside)
+        summary = _save_run(result, config, model, out, args.html, html_inside,
+                            ablate=not args.no_ablations, quiet=args.quiet)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)
     return EXIT_OK
@@ -284,12 +288,20 @@ def _html_in_output(html: str | None, out: Path) -> str | None:
 
 
 def _save_run(result, config, model, out: Path, html: str | None,
-              html_inside: str | None) -> dict[str, Any]:
-    """Save the run's files as one unit (result, metadata, config, summary, inner HTML)."""
+              html_inside: str | None, ablate: bool = False,
+              quiet: bool = True) -> dict[str, Any]:
+    """Save the run's files as one unit (result, metadata, config, summary, inner HTML);
+    ``ablate``: re-run it once per ablation for each failing theorem verdict first.
+    """
+    from .causes import attach_run_causes
     from .config import to_toml
     from .metrics import summarize
 
     summary = summarize(result)
+    if ablate and result.status == "completed":
+        attach_run_causes(summary, config, None if quiet else
+                          lambda what: print(f"a theorem verdict fails: re-running with {what}",
+                                             file=sys.stderr))
     summary["status"] = result.status
     summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
     summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
@@ -327,8 +339,23 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
             if s["measured_s"] is not None else f"has not settled below {band} by the end"
         verdict = "the run ends before it" if s["run_ends_before_bound"] else \
             {True: "PASS", False: "FAIL", None: ""}[s["pass"]]
-        bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
+        if s.get("cause"):
+            verdict += ": " + "; ".join(s["cause"])
+        premise = ", from t = 0: assumes an exact estimate from the start" \
+            if s.get("mode") == "exact_start" else ""
+        bound = "" if s["bound_s"] is None else \
+            f" (bound {s['bound_s']:.3f} s{premise}: {verdict})"
         print(f"  {key:11s} {settled}{bound}")
+        theorem = summary.get("theorem", {}).get(key)
+        if theorem is not None:
+            word = {True: "PASS", False: "FAIL", None: "not judged"}[theorem["pass"]]
+            cause = theorem.get("cause")
+            why = f"; cause: {cause['label']}" if cause else ""
+            print(f"  {'':11s} under the theorem's premise ({theorem['segments_passed']} of "
+                  f"{theorem['segments_judged']} segments between contact switches hold): "
+                  f"{word}{why}")
+            for line in (cause or {}).get("lines", []):
+                print(f"  {'':13s}- {line}")
     print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
     print(f"results in {printable(out)}/ (result.npz, metadata.json, config.toml, "

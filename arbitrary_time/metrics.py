@@ -174,8 +174,28 @@ def summarize(result: Any) -> dict[str, Any]:
     """Every measurable error of a run against its band and bound (see :func:`measure`),
     plus the peak torque [N m] (None for an empty run). JSON-ready.
     """
+    from .causes import visible_causes
+    from .premises import PREMISE_TEXT, theorem_verdict
+
     wanted = {"e1": "e1", "s_ec": "s_ec", "force_error": "tau_ext_hat", "e_vir": "e_vir"}
     settling = {q: measure(result, q) for q, key in wanted.items() if key in result}
+    t = result["t"]
+    switches = switch_times(result)
+    theorem = {}
+    for q, m in settling.items():
+        m["t_end_s"] = float(t[-1]) if len(t) else None
+        m["first_switch_s"] = float(switches[0]) if switches.size else None
+        if q in ("e1", "s_ec"):
+            m["mode"] = "exact_start"
+            m["premise"] = "assumes an exact estimate from the start"
+        if m["pass"] is False:
+            m["cause"] = visible_causes(m)
+        if q in ("e1", "s_ec", "force_error") and "tau_ext_hat" in result and len(t):
+            v = theorem_verdict(result, q)
+            if v["judged"] or v["pass"] is not None:
+                theorem[q] = {"pass": v["pass"], "premise": PREMISE_TEXT[q],
+                              "segments_judged": v["judged"], "segments_passed": v["passed"],
+                              "segments": v["segments"]}
     tau = result["tau"]
-    return {"settling": settling,
+    return {"settling": settling, "theorem": theorem,
             "peak_torque": float(np.max(np.abs(tau))) if tau.size else None}

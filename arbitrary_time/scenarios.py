@@ -11,13 +11,18 @@ Kelvin–Voigt (the force steps by :math:`c\,\dot d` at the touch); with the pla
 continuous there, but the force estimate recovers no faster (README, *Interaction in task
 space*; ``examples/contact_laws.py``), so the scenario keeps the simpler law.
 
-Its observer is the paper's, designed for the task (``CONTACT_OBSERVER``): the claims judge
-the force estimate outside a 20 ms window after each contact switch, so the designed settling
-times are T_o1 = T_o2 = 5 ms, a quarter of the window (at the touch the adaptive gain needs
-another 5-10 ms to grow; with 10 ms the recovery took 19-20 ms, no margin), and the sign
-term of Eq. (8) takes the implicit-Euler step, whose absence leaves a chatter of αo h per
-joint (paper-notes §13). ``paper_observer=True`` keeps the paper's values (T_o = 1 s,
-explicit step); ``atc-sim paper`` runs both.
+Its observer is the paper's, designed for the task (``CONTACT_OBSERVER``) by a rule stated
+from the task's requirement: the force estimate must be back in its band within
+``FORCE_RECOVERY_REQUIREMENT`` = 20 ms of each touch or lift-off (a task requirement, judged as
+one). After a switch the estimate needs the adaptive gain's growth time T_α and then T_o2
+(paper-notes §14); the rule gives T_o2 (and T_o1) a quarter of the requirement and leaves three
+quarters to the gain's growth (measured at the touch: 5-10 ms; with T_o = 10 ms the recovery
+took 19-20 ms, no margin). The sign term of Eq. (8) takes the implicit-Euler step, whose
+absence leaves a chatter of αo h per joint (paper-notes §13). Theorem 1's own window after a
+switch, T_α + T_o2 with T_α ≤ π/(2√γ_o) = 72 ms at the default γ_o, is wider than the
+requirement: the theorem does not promise the 20 ms, the measurement shows it.
+``paper_observer=True`` keeps the paper's values (T_o = 1 s, explicit step); ``atc-sim
+paper`` runs both.
 
 ``push``: the tool holds a set-point; a person pushes it with 10 N horizontally (raised-cosine
 ramps of 0.3 s, held 1.5 s); the arm yields :math:`F/K_d` = 2 cm and returns.
@@ -34,7 +39,6 @@ import numpy as np
 
 from .block import lookup
 from .config import SimulationConfig
-from .metrics import SWITCH_WINDOW
 from .model import RobotModel, load_robot
 
 SURFACE_STIFFNESS = 10_000.0  # [N/m]
@@ -45,8 +49,13 @@ SLIDE = (0.08, 0.0, 0.0)  # [m]
 PRESS_ADMITTANCE = {"Md": [3.0], "Dd": [300.0], "Kd": [3000.0]}  # [kg, N s/m, N/m]
 PUSH_FORCE = (0.0, 10.0, 0.0)  # [N]
 PUSH_ADMITTANCE = {"Md": [2.0], "Dd": [60.0], "Kd": [500.0]}
-#: the observer of press_slide_release: the paper's, settling in a quarter of the switch window
-CONTACT_OBSERVER = {"T_o1": SWITCH_WINDOW / 4, "T_o2": SWITCH_WINDOW / 4,  # [s]
+#: [s] task requirement of press_slide_release: the force estimate back in its band this soon
+#: after each contact switch
+FORCE_RECOVERY_REQUIREMENT = 0.02
+#: the observer of press_slide_release: the paper's, with T_o1 = T_o2 a quarter of the
+#: recovery requirement (the rest is left to the adaptive gain's growth, paper-notes §14)
+CONTACT_OBSERVER = {"T_o1": FORCE_RECOVERY_REQUIREMENT / 4,
+                    "T_o2": FORCE_RECOVERY_REQUIREMENT / 4,  # [s]
                     "implicit_injection": True}
 FORCE_TOLERANCE = 0.05  # relative: |f_n - F*| <= 5 % F* while pressing (after settling)
 SETTLE = 0.5  # [s] after the approach ends, before the force is judged

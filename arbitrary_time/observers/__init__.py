@@ -10,9 +10,10 @@ from .arbitrary_time import ArbitraryTimeObserver, ArbitraryTimeParams
 from .base import Observer
 from .momentum import MomentumObserver, MomentumParams, NoObserver
 from .momentum_rate import RATE_SOURCES, MomentumRateSource
+from .true_torque import TrueTorqueObserver
 
 OBSERVERS: dict[str, type[Observer]] = {
-    c.name: c for c in (ArbitraryTimeObserver, MomentumObserver, NoObserver)
+    c.name: c for c in (ArbitraryTimeObserver, MomentumObserver, NoObserver, TrueTorqueObserver)
 }
 
 
@@ -24,4 +25,4 @@ def make_observer(name: str, model: RobotModel, control_period: float,
 
 __all__ = ["OBSERVERS", "RATE_SOURCES", "ArbitraryTimeObserver", "ArbitraryTimeParams",
            "MomentumObserver", "MomentumParams", "MomentumRateSource", "NoObserver",
-           "Observer", "make_observer"]
+           "Observer", "TrueTorqueObserver", "make_observer"]

@@ -11,6 +11,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import metrics
+from ..premises import theorem_summary
 from ..config import SimulationConfig
 from ..controllers import AdmittanceParams
 from ..environments import ENVIRONMENTS, JointSpringParams
@@ -18,6 +19,7 @@ from ..exceptions import ConfigError
 from ..model import load_robot
 from ..references import REFERENCES
 from ..robots import ROBOTS
+from ..scenarios import FORCE_RECOVERY_REQUIREMENT
 from . import claims as C
 from .contact import contact_metrics
 from .experiments import (
@@ -31,7 +33,7 @@ from .experiments import (
     robot_job_name,
     sweep_job_name,
 )
-from .scalar import ScalarRun
+from .scalar import EFFORT_E0, ScalarRun, effort_ratio
 from .scalar import parameters as scalar_parameters
 
 TWOLINK_RUNS = {
@@ -80,22 +82,22 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
         C.flattening_claim("fig2.q1r_flattened", "Fig. 2",
                            "admittance lowers q1r's positive peak by ≈ ke/(Kd + ke)", base,
                            ke, Kd),
-        C.settling_claim(f"fig3.s_ec[Tec={tec:g}]", "Fig. 3", "s_ec within its Lemma-1 bound",
-                         "base", base, "s_ec"),
-        C.settling_claim(f"fig3.e1[Tec={tec:g}]", "Fig. 3", "e1 within T_ec1 + T_ec2", "base",
-                         base, "e1"),
-        C.settling_claim(f"fig3.s_ec[Tec={FAST_T_EC:g}]", "Fig. 3",
-                         "s_ec within its Lemma-1 bound", "fast_tec", fast, "s_ec"),
-        C.settling_claim(f"fig3.e1[Tec={FAST_T_EC:g}]", "Fig. 3",
-                         "e1 within T_ec1 + T_ec2", "fast_tec", fast, "e1"),
+        *C.controller_claims(f"fig3.s_ec[Tec={tec:g}]", "Fig. 3",
+                             "s_ec within its Lemma-1 bound", "base", base, "s_ec"),
+        *C.controller_claims(f"fig3.e1[Tec={tec:g}]", "Fig. 3", "e1 within T_ec1 + T_ec2",
+                             "base", base, "e1"),
+        *C.controller_claims(f"fig3.s_ec[Tec={FAST_T_EC:g}]", "Fig. 3",
+                             "s_ec within its Lemma-1 bound", "fast_tec", fast, "s_ec"),
+        *C.controller_claims(f"fig3.e1[Tec={FAST_T_EC:g}]", "Fig. 3",
+                             "e1 within T_ec1 + T_ec2", "fast_tec", fast, "e1"),
     ]
     by_rho = rho_runs(outputs)
     times = []
     for rho, run in by_rho.items():
-        claim = C.settling_claim(f"fig4.e1[rho={fraction_label(rho)}]", "Fig. 4",
-                                 "e1 within T_ec1 + T_ec2", run.name, run.result(), "e1")
-        times.append(claim["measured_s"])
-        out.append(claim)
+        pair = C.controller_claims(f"fig4.e1[rho={fraction_label(rho)}]", "Fig. 4",
+                                   "e1 within T_ec1 + T_ec2", run.name, run.result(), "e1")
+        times.append(pair[1]["measured_s"])
+        out += pair
     out.append(C.ordering_claim("fig4.ordering", "Fig. 4",
                                 "smaller ρ_ec converges faster (settling time increases with ρ)",
                                 [fraction_label(r) for r in by_rho], times))
@@ -107,9 +109,13 @@ def figure_claims(outputs: Mapping[str, RunOutput], scalar: Mapping[str, ScalarR
         C.scalar_claim("fig5a.predefined", "Fig. 5", "scalar test, [13]: e reaches 0 within "
                        "T_c", scalar["predefined"].t, scalar["predefined"].e,
                        scalar["predefined"].bound_s, "T_c", scalar["predefined"].u),
-        C.effort_claim("fig5b.same_effort", "Fig. 5", "scalar test: both laws use the same "
-                       "control force (peak ‖u‖∞), the premise of the comparison",
-                       scalar["ours"].u, scalar["predefined"].u),
+        C.not_applicable(
+            C.effort_claim("fig5b.same_effort", "Fig. 5", "scalar test: both laws use the "
+                           "same control force (peak ‖u‖∞), the premise of the comparison",
+                           scalar["ours"].u, scalar["predefined"].u),
+            "the peak is |ẋ_d(0) − F(e(0))| and the paper does not give e(0) (x(0) = "
+            f"{scalar_parameters()['x0']:g} is assumed); |u(0)| ours / [13] at e(0) = " +
+            ", ".join(f"{e0:g}: {effort_ratio(e0):.3g}" for e0 in EFFORT_E0)),
         C.settling_claim("fig5c.s_ec[13]", "Fig. 5", "[13]'s s_ec within its T_c",
                          "predefined_time", pt, "s_ec"),
         C.faster_claim("fig5d.faster", "Fig. 5", "ours: e1 settles before [13]'s", base, pt),
@@ -132,6 +138,7 @@ def sweep_metrics(plan: Plan, outputs: Mapping[str, RunOutput],
         for quantity in ("e1", "s_ec", "force_error"):
             m = metrics.measure(result, quantity)
             row[quantity] = {k: m.get(k) for k in SWEEP_FIELDS}
+        row["theorem"] = theorem_summary(result)
         samples.append(row)
     params = outputs[sweep_job_name(0)].metadata["controller"]["params"]
     t_o2 = float(outputs[sweep_job_name(0)].metadata["observer"]["params"]["T_o2"])
@@ -141,7 +148,7 @@ def sweep_metrics(plan: Plan, outputs: Mapping[str, RunOutput],
             "q0_low": lo, "q0_high": hi,
             "generator": "a sweep spec's uniform sample axis, numpy.random.default_rng(seed)",
             "rows": samples}
-    judged = [{"status": r["status"],
+    judged = [{"status": r["status"], "theorem": r["theorem"],
                **{q: {"settling_s": r[q]["measured_s"], "pass": r[q]["pass"]}
                   for q in ("e1", "s_ec", "force_error")}} for r in samples]
     claims = C.ic_claims(judged, bounds, "Initial-condition sweep")
@@ -164,12 +171,13 @@ def robot_metrics(outputs: Mapping[str, RunOutput]) -> tuple[list[dict[str, Any]
             worst = max(out, key=out.get)
             reason = (f"{len(out)} joint(s) left the URDF range, {worst} by {out[worst]:.3g} "
                       f"rad: the run is not a physical motion of this robot")
-        for quantity, text in (("e1", "e1 within T_ec1 + T_ec2"),
-                               ("force_error", "force estimate within T_o2"),
-                               ("s_ec", "s_ec within its Lemma-1 bound")):
-            claim = C.settling_claim(f"{name}.{quantity}", section, text, name, result,
-                                     quantity)
-            claims.append(C.not_applicable(claim, reason) if reason else claim)
+        mine = [*C.controller_claims(f"{name}.e1", section, "e1 within T_ec1 + T_ec2",
+                                     name, result, "e1"),
+                C.settling_claim(f"{name}.force_error", section, "force estimate within "
+                                 "T_α + T_o2", name, result, "force_error"),
+                *C.controller_claims(f"{name}.s_ec", section, "s_ec within its Lemma-1 "
+                                     "bound", name, result, "s_ec")]
+        claims += [C.not_applicable(c, reason) if reason else c for c in mine]
         rows.append(row)
     return rows, claims
 
@@ -296,6 +304,7 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
                              "until the end of the run",
             "force_error": "true error tau_ext_hat - tau_ext (not the observer's s_o)",
             "switch_window_s": metrics.SWITCH_WINDOW,
+            "force_recovery_requirement_s": FORCE_RECOVERY_REQUIREMENT,
             "scalar_band": C.SCALAR_BAND,
             "ratio_time_s": C.RATIO_TIME, "ratio_factor": C.RATIO_FACTOR,
             "flattening_tolerance": C.FLATTENING_TOLERANCE,

@@ -5,10 +5,12 @@ reference is shaped by the task-space admittance on the in-loop wrench estimate 
 :mod:`arbitrary_time.scenarios`). Each arm runs the task twice: with the observer designed
 for the task's switch windows (the scenario's ``CONTACT_OBSERVER``) and with the paper's
 observer values (``paper_observer``).
-Each run is judged by the same settling claims as every other run (e1, force error outside
-the contact-switch windows, s_ec against its Lemma-1 bound from t = 0) and by two physical
-ones: the contact force held at its target within ``FORCE_TOLERANCE`` while pressing and
-sliding, and every joint torque within the URDF effort limit (no blow-up).
+Each run is judged by the theorem's claims under their premises (the force error within
+T_α + T_o2 of its start and of each contact switch; e1 and s_ec counted from t0, the time the
+estimate has re-entered its band, and also from t = 0), and by three task requirements: the
+force estimate back in its band within ``FORCE_RECOVERY_REQUIREMENT`` of each switch, the
+contact force at its target within ``FORCE_TOLERANCE`` while pressing and sliding, and every
+joint torque within the URDF effort limit (no blow-up).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from .. import metrics
 from ..functions import settling_time_bound
 from ..model import load_robot
 from ..scenarios import (
+    FORCE_RECOVERY_REQUIREMENT,
     FORCE_TOLERANCE,
     PRESS_PHASES,
     TARGET_FORCE,
@@ -152,6 +155,7 @@ def tolerance_claim(claim_id: str, section: str, text: str, measured: float | No
                     allowed: float, unit: str, detail: str) -> dict[str, Any]:
     """A claim that a measured maximum stays within ``allowed``."""
     return {"id": claim_id, "section": section, "text": text, "kind": "tolerance",
+            "claim_type": "task", "premise": "task requirement (not a claim of the theorem)",
             "measured": measured, "allowed": allowed, "unit": unit, "detail": detail,
             "pass": bool(measured is not None and measured <= allowed)}
 
@@ -165,11 +169,17 @@ def contact_metrics(outputs: Mapping[str, RunOutput], plan: Plan
         result = outputs[name].result()
         observer = "the paper's observer values" if paper else "observer designed for the task"
         section = f"{robot} / {scenario} (task-space admittance, {observer})"
-        for quantity, text in (("e1", "e1 within T_ec1 + T_ec2"),
-                               ("force_error", "force estimate within T_o2"),
-                               ("s_ec", "s_ec within its Lemma-1 bound")):
-            out.append(C.settling_claim(f"{name}.{quantity}", section, text, name, result,
-                                        quantity))
+        out += C.controller_claims(f"{name}.e1", section, "e1 within T_ec1 + T_ec2",
+                                   name, result, "e1")
+        out.append(C.settling_claim(f"{name}.force_error", section, "force estimate within "
+                                    "T_α + T_o2 of its start and of each contact switch",
+                                    name, result, "force_error"))
+        out += C.controller_claims(f"{name}.s_ec", section, "s_ec within its Lemma-1 bound",
+                                   name, result, "s_ec")
+        out.append(C.recovery_claim(
+            f"{name}.force_recovery", section, "task requirement: force estimate back in "
+            f"its band within {1e3 * FORCE_RECOVERY_REQUIREMENT:g} ms of each contact switch",
+            name, result, FORCE_RECOVERY_REQUIREMENT))
         f, f_hat = normal_forces(result)
         win = judged_window(result, pace(plan))
         dev = float(np.max(np.abs(f[win] - TARGET_FORCE))) if win.any() else None

@@ -37,7 +37,7 @@ ROBOT_RUNS: tuple[tuple[str, str, float | None], ...] = (
     ("ur5", "joint_spring", None),
 )  # (robot, environment, initial offset [rad] or None for the config default); the contact
 # tasks (task-space admittance) are in .contact
-SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat")
+SWEEP_KEYS = ("t", "e1", "s_ec", "tau", "tau_ext", "tau_ext_hat", "alpha_o", "r_o")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from ..files import output_lock, staged_directory
+from .ablations import attach_causes
 from .analysis import build_metrics
 from .experiments import Plan, Progress, all_jobs, run_jobs, sweep_initial_conditions
 from .figures import figure_files, make_figures
@@ -70,6 +71,7 @@ def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None =
                            done_weight=RUN_SHARE)
         scalar = run_scalar_test(plan.scalar_duration)
         metrics = build_metrics(plan, outputs, q0s, scalar)
+        metrics["ablations"] = attach_causes(metrics["claims"], outputs, workers)
         figures = make_figures(outputs, scalar, metrics["sweep"], stage, figure_format)
         if progress is not None:
             progress("figures", (1.0 + RUN_SHARE) / 2)

@@ -16,6 +16,8 @@ from ..metrics import BANDS
 from ..provenance import describe_revision
 
 VERDICT = {True: "PASS", False: "FAIL", None: "n/a"}
+TYPE_LABEL = {"theorem": "theorem claims (under their premises)",
+              "figure": "the paper's figure statements", "task": "task requirements"}
 
 
 def write_metrics(metrics: Mapping[str, Any], path: Path) -> Path:
@@ -51,13 +53,19 @@ def _table(header: Iterable[str], rows: Iterable[Iterable[Any]]) -> list[str]:
     return lines + [""]
 
 
-def _header(m: Mapping[str, Any]) -> list[str]:
-    claims = m["claims"]
+def _tally(claims: list[Mapping[str, Any]]) -> str:
     passed = sum(c["pass"] is True for c in claims)
     failed = sum(c["pass"] is False for c in claims)
     skipped = len(claims) - passed - failed
-    tally = f"{passed} of {len(claims)} claims pass, {failed} fail" + \
-        (f", {skipped} not applicable (see below)" if skipped else "")
+    return f"{passed} of {len(claims)} pass, {failed} fail" + \
+        (f", {skipped} not applicable" if skipped else "")
+
+
+def _header(m: Mapping[str, Any]) -> list[str]:
+    claims = m["claims"]
+    kinds = {k: [c for c in claims if c.get("claim_type", "theorem") == k]
+             for k in ("theorem", "figure", "task")}
+    tally = "; ".join(f"{TYPE_LABEL[k]}: {_tally(v)}" for k, v in kinds.items() if v)
     obs = m["default_observer"]
     versions = ", ".join(f"{k} {v}" for k, v in m["versions"].items())
     robot = m["parameters"]["robot"]
@@ -76,6 +84,11 @@ def _header(m: Mapping[str, Any]) -> list[str]:
         "",
         f"**Overall: {VERDICT[m['passed']]}: {tally}.**",
         "",
+        "Every FAIL carries its measured cause (section *Failed claims*): the failing runs "
+        "again with one ablation each"
+        + (f" ({m['ablations']['runs']} runs, {m['ablations']['wall_time_s']:.1f} s)"
+           if m.get("ablations") else "") + ".",
+        "",
     ]
 
 
@@ -87,17 +100,27 @@ def _conventions(m: Mapping[str, Any]) -> list[str]:
         "",
         f"- Settling time: the {c['settling_time']}. Norms are Euclidean over the joints.",
         f"- Bands: {bands}.",
-        f"- Force error: the {c['force_error']}. Samples less than {c['switch_window_s']:g} s "
-        "after a contact switch (a joint spring engaging or releasing, the end effector "
-        "touching or leaving the plane) are left out: there τ_ext is not smooth, which "
-        "violates the paper's Assumption 2. The settling time with nothing left out is shown "
-        "next to it, with the largest error inside those windows.",
-        "- Designed bounds: T_o2 (force estimate), T_o1 + T_o2 (e_vir), Lemma 1 "
-        "T_ec2 (1 − exp(−‖s_ec(0)‖^ρ_ec2)) (s_ec), T_ec1 + T_ec2 (e1), T_c (the s_ec of [13]).",
-        "- The s_ec bound holds for an exact estimate from t = 0. In closed loop "
-        "ṡ_ec = −Φ_e2(s_ec) + M⁻¹(τ_ext − τ̂_ext) (paper-notes §9), so every estimation error "
-        "perturbs s_ec, the observer's transient as well as a residual error inside the force "
-        "band, and the more so on light joints (large M⁻¹).",
+        f"- Force error: the {c['force_error']}. The numbers from t = 0 shown beside a force "
+        f"claim leave out {c['switch_window_s']:g} s after each contact switch (a joint "
+        "spring engaging or releasing, the end effector touching or leaving the plane); the "
+        "settling time with nothing left out is shown too, with the largest error inside "
+        "those windows. The verdict is the theorem's, per segment.",
+        "- Three kinds of verdict, labelled apart in every table: *theorem* claims (Theorem 1 "
+        "and Lemma 1, judged under their own premises), the paper's *figure* statements, and "
+        "*task* requirements (what a task asks, e.g. the force estimate back within 20 ms of a "
+        "touch; not a promise of the theorem).",
+        "- Theorem claims under their premises (paper-notes §14). The run is cut at its contact "
+        "switches into segments. In each, the force estimate must be in its band by "
+        "T_α + T_o2 after the segment's start and stay there (T_α: the adaptive gain's "
+        "growth time to ‖τ̇_ext‖, derived from Eqs. (10)-(13), at most π/(2√γ_o)); s_ec by "
+        "t0 + T_ec2 (1 − exp(−‖s_ec(t0)‖^ρ_ec2)) and e1 by that + T_ec1, with t0 the time "
+        "the estimate has entered its band in the segment (the cascade). A segment whose "
+        "estimate never enters its band, or that ends before its bound, is not judged.",
+        "- The same s_ec and e1 claims counted from t = 0 (ids ending `.exact_start`) "
+        "assume an exact estimate from the start: the observer starts at τ̂_ext = 0. In "
+        "closed loop ṡ_ec = −Φ_e2(s_ec) + M⁻¹(τ_ext − τ̂_ext) (paper-notes §9).",
+        "- Other bounds: T_o1 + T_o2 (e_vir, from the observer's start), T_c (the s_ec of "
+        "[13], from t = 0).",
         f"- Fig. 5(d): [13]'s ‖e1‖ at t = {c['ratio_time_s']:g} s must be at least "
         f"{c['ratio_factor']:g}× ours. Fig. 5(a): the scalar error band is "
         f"{c['scalar_band']:g}; Fig. 5(b)'s \"same control force\" is judged as peak ‖u‖∞ of "
@@ -135,10 +158,17 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
                 for b in c["at_bands"])
         if c.get("peak_abs_u") is not None:
             measured += f"; peak control effort ‖u‖∞ = {c['peak_abs_u']:.3g}"
+        if c.get("segments"):
+            measured += _segments_text(c)
         if c.get("not_applicable"):
             measured += (f"; NOT APPLICABLE ({c['not_applicable']}; measured verdict "
                          f"{VERDICT[c['measured_pass']]})")
         return band, measured, f"{_s(c['bound_s'])} ({c['bound_name']})"
+    if kind == "recovery":
+        times = ", ".join(recovery_ms(x) for x in c["recovery_s"]) or "no switch"
+        return ("force band", f"back in band after {times} (switches at "
+                f"{', '.join(f'{x:.3f}' for x in c['switch_times_s'])} s)",
+                f"≤ {1e3 * c['requirement_s']:g} ms after each switch")
     if kind == "aggregate":
         unsettled = f", {c['unsettled']} never settle" if c["unsettled"] else ""
         return (_g(c["band"], c["unit"]), f"max {_s(c['measured_s'])} over {c['samples']} "
@@ -168,6 +198,24 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
     raise ValueError(f"unknown claim kind {kind!r}")
 
 
+def _segments_text(c: Mapping[str, Any]) -> str:
+    """The claim's segments between contact switches, in one cell."""
+    parts = []
+    for seg in c["segments"]:
+        head = f"[{seg['start_s']:.3f}, {seg['end_s']:.3f}] s"
+        if seg.get("t0_s") is not None:
+            head += f", t0 {seg['t0_s']:.3f} s, ‖s_ec(t0)‖ {_g(seg.get('s_ec_at_t0'))}"
+        if seg.get("gain_allowance_s") is not None:
+            head += (f", ‖τ̇_ext‖ ≤ {_g(seg['tau_dot_bound'], 'N m/s')}, T_α "
+                     f"{1e3 * seg['gain_allowance_s']:.0f} ms (gain above it "
+                     f"{'never' if seg['gain_reached_s'] is None else _s(seg['gain_reached_s'])})")
+        why = f" — not judged: {seg['why_not_judged']}" if seg.get("why_not_judged") else ""
+        parts.append(f"{head}: {_s(seg['measured_s'])} against "
+                     f"{_s(seg.get('bound_s'))} {VERDICT[seg['pass']]}{why}")
+    return (f"; segments ({c['segments_passed']} of {c['segments_judged']} judged pass): "
+            + "; ".join(parts))
+
+
 def _claims(m: Mapping[str, Any]) -> list[str]:
     lines = ["## Claims", ""]
     sections: dict[str, list[Mapping[str, Any]]] = {}
@@ -175,9 +223,11 @@ def _claims(m: Mapping[str, Any]) -> list[str]:
         sections.setdefault(c["section"], []).append(c)
     for section, claims in sections.items():
         lines += [f"### {section}", ""]
-        rows = [(f"`{c['id']}`", c["text"], *_claim_cells(c), VERDICT[c["pass"]])
+        rows = [(f"`{c['id']}`", c.get("claim_type", "theorem"), c["text"],
+                 c.get("premise", "—"), *_claim_cells(c), VERDICT[c["pass"]])
                 for c in claims]
-        lines += _table(("id", "claim", "band", "measured", "bound", "verdict"), rows)
+        lines += _table(("id", "type", "claim", "premise", "band", "measured", "bound",
+                         "verdict"), rows)
     return lines
 
 
@@ -185,16 +235,28 @@ def _failures(m: Mapping[str, Any]) -> list[str]:
     failed = [c for c in m["claims"] if c["pass"] is False]
     skipped = [c for c in m["claims"] if c.get("not_applicable")]
     force_band = m["bands"]["force_error"]
-    lines = ["## Failed claims", ""] if failed else []
+    lines = ["## Failed claims and their measured causes", "",
+             "Each failing claim's runs are repeated with one ablation each and judged again "
+             "(`arbitrary_time.causes`): *sensor* (holds with ideal sensors), *model* (holds "
+             "when the arm is the controller's model), *discretization* (holds with the "
+             "implicit steps of Eqs. (8) and (10) or half the control period), *premise* "
+             "(holds once the estimate is exact, τ̂_ext = τ_ext), *method* (fails under every "
+             "ablation, its premise included).", ""] if failed else []
     for c in failed:
         band, measured, bound = _claim_cells(c)
+        cause = c.get("cause") or {}
         lines.append(f"- `{c['id']}` ({c['section']}: {c['text']}): measured {measured}; "
-                     f"bound {bound}.{_diagnosis(c, force_band)}")
+                     f"bound {bound}.{_diagnosis(c, force_band)} **Cause: "
+                     f"{cause.get('label', 'not measured')}**"
+                     + (f" (re-run: {', '.join(cause['runs'])})" if cause.get("runs") else "")
+                     + ".")
+        lines += [f"  - {line}" for line in cause.get("lines", [])]
     if skipped:
         lines += ["", "## Claims not applicable", "",
-                  "A run whose joints leave their URDF range (the simulator does not enforce "
-                  "joint limits) is not a motion the robot can make, so its claims are not "
-                  "judged; what they measured is kept in the table and in metrics.json.", ""]
+                  "A claim whose premise cannot be checked (an unknown initial error, a run "
+                  "whose joints leave their URDF range, no segment long enough to show its "
+                  "bound) is not judged; what it measured is kept in the table and in "
+                  "metrics.json.", ""]
         lines += [f"- `{c['id']}`: {c['not_applicable']} (measured verdict "
                   f"{VERDICT[c['measured_pass']]})." for c in skipped]
     return lines + ([""] if lines else [])
@@ -255,7 +317,11 @@ def _sweep(m: Mapping[str, Any]) -> list[str]:
              _s(r["s_ec"]["bound_s"]), VERDICT[r["s_ec"]["pass"]],
              _g(r["s_ec"]["peak_after_bound"], "rad/s"),
              _g(r["s_ec"]["force_error_while_outside"], "N m"),
-             _s(r["force_error"]["measured_s"]), _g(r["peak_torque"], "N m"))
+             _s(r["force_error"]["measured_s"]),
+             _s((r.get("theorem", {}).get("s_ec") or {}).get("t0_s")),
+             _s((r.get("theorem", {}).get("s_ec") or {}).get("bound_s")),
+             VERDICT[(r.get("theorem", {}).get("s_ec") or {}).get("pass")],
+             _g(r["peak_torque"], "N m"))
             for r in s["rows"]]
     ranges = ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in zip(s["q0_low"], s["q0_high"]))
     return ["## Initial-condition sweep", "",
@@ -265,8 +331,10 @@ def _sweep(m: Mapping[str, Any]) -> list[str]:
             "the table *Initial-condition sweep* above.", "",
             "<details><summary>Every sample</summary>", ""] + \
         _table(("#", "q(0) [rad]", "‖s_ec(0)‖", "e1 settles", "s_ec settles",
-                "s_ec bound (Lemma 1)", "s_ec verdict", "peak ‖s_ec‖ after bound",
-                "force error while s_ec outside", "force error settles", "peak ‖τ‖∞"),
+                "s_ec bound from t = 0 (Lemma 1)", "s_ec verdict from t = 0", "peak ‖s_ec‖ after bound",
+                "force error while s_ec outside", "force error settles",
+                "t0 (estimate in band)", "s_ec bound from t0", "s_ec verdict from t0",
+                "peak ‖τ‖∞"),
                rows) + ["</details>", ""]
 
 
@@ -348,7 +416,7 @@ def _touch_note(r: Mapping[str, Any], window_s: float) -> str:
             f"({r['switch_times_s'][0]:.3f} s) the force estimate lags the stiff contact until "
             f"the adaptive gain has grown (peak αo {_g(r['peak_alpha_o'])}); it is back in its "
             f"band after {recovery_ms(r['force_error_recovery_s'][0])} against a "
-            f"{1e3 * window_s:g} ms switch window{_within_bound(r)}. Through M⁻¹ the lag moves "
+            f"{1e3 * window_s:g} ms task requirement{_within_bound(r)}. Through M⁻¹ the lag moves "
             f"s_ec by up to {_g(r['s_ec_peak_after_touch'], 'rad/s')} (∫M⁻¹(τ_ext − τ̂_ext)dt "
             f"alone: {_g(r['integral_minv_force_error'], 'rad/s')}).{late_start}"
             f"{_restarted(r.get('after_touch'))}")
@@ -371,7 +439,7 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
                      _g(r["peak_torque"], "N m")))
     if not rows:
         return []
-    notes = [_touch_note(r, m["conventions"]["switch_window_s"])
+    notes = [_touch_note(r, m["conventions"]["force_recovery_requirement_s"])
              for r in m.get("contact", []) if r["switch_times_s"]]
     return ["## Contact tasks in task space: panda and ur5", "",
             "`press_slide_release` (see `arbitrary_time.scenarios`): start at rest 2 cm above a "
@@ -380,9 +448,10 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
             "task-space admittance shapes q_r from the in-loop wrench estimate "
             "F̂ = (Jᵀ)⁺ τ̂ext, and the reference is placed F*(1/K_d + 1/k_e) below the surface "
             "so that the admittance alone regulates the force. Each arm runs the task twice: "
-            "with the observer designed for the task's switch windows (the scenario's default: "
-            "settling times of a quarter of the window and the implicit step of Eq. (8), "
-            "docs/paper-notes.md §13) and, as `…_paper_observer`, with the paper's observer "
+            "with the observer designed for the task's requirement (the force estimate back in "
+            "its band within 20 ms of each switch; the scenario's rule: T_o1 = T_o2 a quarter "
+            "of it, the rest left to the adaptive gain's growth, and the implicit step of "
+            "Eq. (8), docs/paper-notes.md §13-14) and, as `…_paper_observer`, with the paper's observer "
             "values. The claims are in the tables headed by robot and scenario above; e1 "
             "leaves its band at the touch too, and its verdict only says it was back before "
             "T_ec1 + T_ec2 counted from t = 0.", ""] + notes + [""] + \

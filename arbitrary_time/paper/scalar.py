@@ -103,6 +103,15 @@ def run_scalar_test(duration: float) -> dict[str, ScalarRun]:
             for key, (law, label, bound) in laws.items()}
 
 
+EFFORT_E0 = (0.01, 0.1, 0.5, 1.0)  # e(0) at which Fig. 5(b)'s effort ratio is shown
+
+
+def effort_ratio(e0: float) -> float:
+    """|u(0)| of ours over [13]'s for an initial error e0: u(0) = ẋ_d(0) − F(e0)."""
+    dxd = float(desired(0.0)[1])
+    return abs(dxd - ours(e0)) / abs(dxd - predefined(e0))
+
+
 def parameters() -> dict[str, float]:
     """The scalar test's settings, for the report."""
     return {"T_c": T_C, "rho": RHO, "eta": ETA, "x0": X0, "xd_amplitude": AMPLITUDE,

@@ -165,6 +165,7 @@ def run_metrics(result: SimulationResult) -> dict[str, Any]:
     plus the peak |τ| [N m], ‖s_ec(0)‖, the saturated steps and the last recorded time [s].
     """
     from ..metrics import measure
+    from ..premises import theorem_summary
 
     out: dict[str, Any] = {}
     t = result["t"]
@@ -176,6 +177,8 @@ def run_metrics(result: SimulationResult) -> dict[str, Any]:
             m = measure(result, quantity)
             out[quantity] = {"settling_s": m["measured_s"], "bound_s": m["bound_s"],
                              "pass": m["pass"], "band": m["band"]}
+    if "tau_ext_hat" in result:
+        out["theorem"] = theorem_summary(result)
     out["peak_torque"] = float(np.max(np.abs(result["tau"]))) if "tau" in result else None
     if "s_ec" in result:
         out["s_ec0_norm"] = float(np.linalg.norm(result["s_ec"][0]))

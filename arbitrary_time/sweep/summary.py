@@ -49,6 +49,8 @@ def rows(spec: SweepSpec, records: Sequence[Mapping[str, Any]]) -> list[dict[str
         for q in QUANTITIES:
             for f in METRIC_FIELDS:
                 row[f"{q}_{f}"] = m.get(q, {}).get(f)
+        for q in ("force_error", "s_ec", "e1"):  # the theorem's verdict (premises.py)
+            row[f"{q}_theorem_pass"] = (m.get("theorem") or {}).get(q, {}).get("pass")
         for f in TAIL[:-1]:
             row[f] = m.get(f)
         row["wall_time_s"] = rec.get("wall_time_s")
