@@ -159,6 +159,10 @@ def visible_causes(claim: Mapping[str, Any]) -> list[str]:
             and first > bound and (measured is None or measured > first):
         out.append(f"a contact begins at {first:.3f} s, after the bound {bound:.3f} s "
                    "counted from t = 0")
+    t_o2, need = claim.get("observer_T_o2_s"), claim.get("requirement_s")
+    if t_o2 is not None and need is not None and t_o2 >= need:
+        out.append(f"the observer is designed for T_o2 = {t_o2:g} s, not for the task's "
+                   f"{1e3 * need:g} ms requirement")
     for seg in claim.get("segments", []):
         if seg.get("pass") is False and "tau_dot_bound" in seg and \
                 seg.get("gain_reached_s") is None:
@@ -170,7 +174,8 @@ def visible_causes(claim: Mapping[str, Any]) -> list[str]:
 
 def needs_rerun(phrases: Sequence[str]) -> bool:
     """False when a visible cause already explains the failure (horizon, later contact)."""
-    return not any(p.startswith(("the run ends", "a contact begins")) for p in phrases)
+    return not any(p.startswith(("the run ends", "a contact begins", "the observer is designed"))
+                   for p in phrases)
 
 
 def relevant(ablation: Ablation, quantity: str | None) -> bool:

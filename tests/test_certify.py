@@ -30,13 +30,22 @@ ROOT = Path(__file__).resolve().parent.parent
 BOUNDS = Bounds(t_ec=3.0, t_ec2=1.5, t_o2=1.0)
 
 
-def row(e1, s_ec, s_bound=1.4, status="completed"):
+def row(e1, s_ec, s_bound=1.4, status="completed", t0=0.2, cascade=None):
+    """One start: from t = 0 as given; under the cascade the same settling counted from
+    t0 (``cascade``: its verdict, default inside).
+    """
+    def after(x):
+        return None if x is None else x - t0
+
     return {"status": status,
             "e1": {"settling_s": e1, "bound_s": 3.0,
                    "pass": e1 is not None and e1 <= 3.0 and status == "completed"},
             "s_ec": {"settling_s": s_ec, "bound_s": s_bound,
                      "pass": s_ec is not None and s_ec <= s_bound and status == "completed"},
-            "force_error": {"settling_s": 0.5, "bound_s": 1.0, "pass": True}}
+            "force_error": {"settling_s": 0.5, "bound_s": 1.0, "pass": True},
+            "theorem": {"e1": {"pass": True, "after_t0_s": after(e1), "t0_s": t0},
+                        "s_ec": {"pass": cascade, "after_t0_s": after(s_ec), "t0_s": t0},
+                        "force_error": {"pass": True, "after_t0_s": t0}}}
 
 
 def claims_by_id(rows):
@@ -44,18 +53,37 @@ def claims_by_id(rows):
 
 
 def test_claims_pass_only_when_every_start_is_inside():
+    x = ".exact_start"  # from t = 0
     good = claims_by_id([row(1.2, 1.1), row(1.36, 1.3)])
-    assert good["sweep.e1_max"]["pass"] and good["sweep.e1_max"]["measured_s"] == 1.36
-    assert good["sweep.s_ec_each"]["passed_samples"] == 2 and good["sweep.s_ec_each"]["pass"]
+    assert good["sweep.e1_max" + x]["pass"] and good["sweep.e1_max" + x]["measured_s"] == 1.36
+    assert good["sweep.s_ec_each" + x]["passed_samples"] == 2
+    assert good["sweep.s_ec_each" + x]["pass"]
     late = claims_by_id([row(1.2, 1.1), row(3.2, 1.3)])
-    assert not late["sweep.e1_max"]["pass"] and late["sweep.e1_max"]["worst_sample"] == 1
+    assert not late["sweep.e1_max" + x]["pass"]
+    assert late["sweep.e1_max" + x]["worst_sample"] == 1
     # s_ec inside T_ec2 but outside its own (smaller) Lemma-1 bound: only the per-start claim fails
     own = claims_by_id([row(1.2, 1.45, s_bound=1.4)])
-    assert own["sweep.s_ec_max"]["pass"] and not own["sweep.s_ec_each"]["pass"]
+    assert own["sweep.s_ec_max" + x]["pass"] and not own["sweep.s_ec_each" + x]["pass"]
     never = claims_by_id([row(1.2, 1.1), row(None, 1.1)])
-    assert not never["sweep.e1_max"]["pass"] and never["sweep.e1_max"]["unsettled"] == 1
+    assert not never["sweep.e1_max" + x]["pass"]
+    assert never["sweep.e1_max" + x]["unsettled"] == 1
     failed = claims_by_id([row(1.2, 1.1), row(None, None, status="failed")])
-    assert not failed["sweep.e1_max"]["pass"] and not failed["sweep.s_ec_each"]["pass"]
+    assert not failed["sweep.e1_max" + x]["pass"] and not failed["sweep.s_ec_each" + x]["pass"]
+
+
+def test_cascade_claims_count_from_t0_and_leave_unjudged_starts_out():
+    # 3.2 s from t = 0 misses T_ec1 + T_ec2 = 3 s; counted from t0 = 0.5 s it is 2.7 s
+    c = claims_by_id([row(1.2, 1.1, cascade=True), row(3.2, 1.6, t0=0.5, cascade=True)])
+    assert not c["sweep.e1_max.exact_start"]["pass"] and c["sweep.e1_max"]["pass"]
+    assert c["sweep.e1_max"]["measured_s"] == pytest.approx(2.7)
+    assert not c["sweep.s_ec_max.exact_start"]["pass"] and c["sweep.s_ec_max"]["pass"]
+    assert c["sweep.s_ec_each"]["pass"] and c["sweep.s_ec_each"]["passed_samples"] == 2
+    # a start whose premise is not met (None) is not judged; a start outside (False) fails
+    c = claims_by_id([row(1.2, 1.1, cascade=True), row(1.2, 1.1, cascade=None)])
+    assert c["sweep.s_ec_each"]["pass"] and c["sweep.s_ec_each"]["not_judged"] == 1
+    c = claims_by_id([row(1.2, 1.1, cascade=True), row(1.2, 1.1, cascade=False)])
+    assert not c["sweep.s_ec_each"]["pass"] and c["sweep.s_ec_each"]["failing_samples"] == [1]
+    assert not claims_by_id([row(1.2, 1.1, cascade=None)])["sweep.s_ec_each"]["pass"]
 
 
 def test_worst_start_is_the_farthest_from_its_bound():

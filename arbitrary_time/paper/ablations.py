@@ -110,7 +110,7 @@ def attach_causes(claims: Sequence[MutableMapping[str, Any]],
     wanted: dict[str, Job] = {}
     plans: list[tuple[MutableMapping[str, Any], list[str], dict[str, list[str]]]] = []
     for claim in failing:
-        phrases = visible_causes(claim) if claim["kind"] == "settling" else []
+        phrases = visible_causes(claim) if claim["kind"] in ("settling", "recovery") else []
         runs = claim_runs(claim) if needs_rerun(phrases) else []
         if phrases and not runs:
             claim["cause"] = diagnosis({}, phrases)
@@ -135,6 +135,6 @@ def attach_causes(claims: Sequence[MutableMapping[str, Any]],
         for ablation, names in by_ablation.items():
             results = {n.split("~")[0]: done[n].result() for n in names}
             outcomes[ablation] = judge(results)
-        phrases = visible_causes(claim) if claim["kind"] == "settling" else []
+        phrases = visible_causes(claim) if claim["kind"] in ("settling", "recovery") else []
         claim["cause"] = {**diagnosis(outcomes, phrases), "runs": runs}
     return {"runs": len(wanted), "wall_time_s": round(time.perf_counter() - start, 1)}

@@ -144,6 +144,7 @@ def recovery_claim(claim_id: str, section: str, text: str, experiment: str,
             "claim_type": "task", "experiment": experiment, "runs": [experiment],
             "premise": "task requirement (not a claim of the theorem)",
             "requirement_s": requirement, "switch_times_s": [s["start_s"] for s in segs],
+            "observer_T_o2_s": result.metadata.get("observer", {}).get("params", {}).get("T_o2"),
             "recovery_s": times, "pass": ok if segs else None,
             **({} if segs else {"not_applicable": "the run has no contact switch",
                                 "measured_pass": None})}

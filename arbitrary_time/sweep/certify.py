@@ -37,7 +37,9 @@ from .summary import _save
 
 SPECS_DIR = Path(__file__).resolve().parent / "specs"
 ROBOTS = ("twolink", "panda")
-JUDGED = ("e1_max", "s_ec_max", "s_ec_each")
+JUDGED = ("e1_max", "s_ec_max", "s_ec_each")  # under the cascade premise; each also
+EXACT = tuple(f"{c}.exact_start" for c in JUDGED)  # from t = 0 (an exact estimate assumed)
+CAUSE_STARTS = 2  # failing starts re-run with the ablations per failing claim
 
 
 def shipped_spec(robot: str) -> Path:
@@ -103,10 +105,15 @@ def judge(spec: SweepSpec, records: Sequence[Mapping[str, Any]]) -> dict[str, An
     rows = [{"status": r["status"], **r.get("metrics", {})} for r in records]
     claims = ic_claims(rows, bound)
     for c in claims:
-        c["judged"] = c["id"].split(".", 1)[1] in JUDGED
+        c["judged"] = c["id"].split(".", 1)[1] in JUDGED + EXACT
     n = len(rows)
     inside = {q: sum(bool((r.get(q) or {}).get("pass")) for r in rows)
               for q in ("e1", "s_ec", "force_error")}
+    theorem = {q: [((r.get("theorem") or {}).get(q) or {}).get("pass") for r in rows]
+               for q in ("e1", "s_ec", "force_error")}
+    cascade = {q: {"inside": sum(v is True for v in vals),
+                   "outside": sum(v is False for v in vals),
+                   "not_judged": sum(v is None for v in vals)} for q, vals in theorem.items()}
     worst = {}
     for q in ("e1", "s_ec"):
         i = worst_index(rows, q)
@@ -124,8 +131,60 @@ def judge(spec: SweepSpec, records: Sequence[Mapping[str, Any]]) -> dict[str, An
                               for s in ("completed", "diverged", "failed")},
             "inside": inside, "fraction_inside": {q: (v / n if n else None)
                                                   for q, v in inside.items()},
+            "cascade": cascade,
             "claims": claims, "worst": worst,
-            "passed": bool(n) and all(c["pass"] for c in claims if c["judged"])}
+            "passed": bool(n) and all(c["pass"] for c in claims
+                                      if c["judged"] and c["id"].split(".", 1)[1] in JUDGED),
+            "passed_exact_start": bool(n) and all(
+                c["pass"] for c in claims if c["judged"] and c["id"].split(".", 1)[1] in EXACT)}
+
+
+def attach_causes(spec: SweepSpec, certificate: dict[str, Any],
+                  records: Sequence[Mapping[str, Any]]) -> None:
+    """For each failing judged claim, re-run its worst (or first ``CAUSE_STARTS`` failing)
+    starts with every ablation of :mod:`arbitrary_time.causes` and store ``claim["cause"]``.
+    """
+    from ..causes import diagnosis
+    from ..paper.ablations import claim_judge, claim_quantity
+
+    by_index = {p.index: p for p in spec.points}
+    cache: dict[tuple[int, str], Any] = {}
+    for claim in certificate["claims"]:
+        if claim["pass"] is not False or not claim["judged"]:
+            continue
+        picks = [claim["worst_sample"]] if claim["kind"] == "aggregate" else \
+            claim.get("failing_samples", [])[:CAUSE_STARTS]
+        picks = [i for i in picks if i is not None]
+        if not picks:
+            continue
+        judge = claim_judge(claim)
+        outcomes: dict[str, Any] = {}
+        for ablation_name, results in _ablated(by_index, records, picks, claim_quantity(claim),
+                                               cache).items():
+            outcomes[ablation_name] = judge(results)
+        claim["cause"] = {**diagnosis(outcomes),
+                          "runs": [records[i]["run_id"] for i in picks]}
+
+
+def _ablated(by_index, records, picks, quantity, cache) -> dict[str, dict[str, Any]]:
+    """{ablation: {start name: result}} for the picked starts (simulated once each)."""
+    from ..causes import ablated_configs
+    from ..exceptions import SimulationDiverged
+    from ..paper.experiments import sweep_job_name
+    from ..simulation import simulate
+
+    out: dict[str, dict[str, Any]] = {}
+    for i in picks:
+        config = by_index[records[i]["index"]].config
+        for ablation, changed in ablated_configs(config, quantity):
+            key = (i, ablation.name)
+            if key not in cache:
+                try:
+                    cache[key] = simulate(changed)
+                except SimulationDiverged as exc:
+                    cache[key] = exc.result
+            out.setdefault(ablation.name, {})[sweep_job_name(i)] = cache[key]
+    return out
 
 
 def save_worst(spec: SweepSpec, certificate: dict[str, Any], out: Path) -> None:
@@ -168,6 +227,7 @@ def run_certificate(spec: SweepSpec, out: Path, executor, *, progress: bool = Tr
     certificate["executor"] = report.executor
     certificate["executed"], certificate["stored_earlier"] = report.executed, report.skipped
     save_worst(spec, certificate, out)
+    attach_causes(spec, certificate, report.records)
     certificate["figure"] = _save(certificate_figure(certificate, report.records),
                                   out / "certificate.png").name
     text = json.dumps(certificate, indent=2, sort_keys=True, allow_nan=False) + "\n"
@@ -189,16 +249,16 @@ def format_certificate(cert: Mapping[str, Any]) -> str:
              f"{cert['horizon_s']:g} s ({counts['completed']} completed, {counts['diverged']} "
              f"diverged, {counts['failed']} failed)", ""]
     claims = {c["id"].split(".", 1)[1]: c for c in cert["claims"]}
-    for q, label in (("e1", "e1"), ("s_ec", "s_ec"), ("force_error", "force error")):
-        agg = claims.get(f"{q}_max")
+    lines.append("from t = 0 (assumes an exact estimate from the start):")
+    for q, label in (("e1", "e1"), ("s_ec", "s_ec")):
+        agg = claims.get(f"{q}_max.exact_start")
         if agg is None:
             continue
         worst = "not settled in every start" if agg["measured_s"] is None \
             else f"{agg['measured_s']:.3f} s"
-        judged = "" if agg["judged"] else " (reported, not judged)"
         lines.append(f"- {label}: worst settling time {worst} against {agg['bound_name']} = "
-                     f"{agg['bound_s']:g} s: {_verdict(agg)}{judged}")
-        each = claims.get(f"{q}_each")
+                     f"{agg['bound_s']:g} s: {_verdict(agg)}")
+        each = claims.get(f"{q}_each.exact_start")
         frac = cert["fraction_inside"][q]
         bound_text = "its Lemma-1 bound" if q == "s_ec" else agg["bound_name"]
         if each is not None:
@@ -207,13 +267,39 @@ def format_certificate(cert: Mapping[str, Any]) -> str:
         elif frac is not None:
             lines.append(f"  inside {bound_text}: {cert['inside'][q]} of {n} "
                          f"({100 * frac:.1f} %)")
+    force = claims.get("force_error_each")
+    if force is not None:
+        lines.append(f"- force error (reported, not judged): {force['passed_samples']} of {n} "
+                     f"starts within T_α + T_o2 (Theorem 1), {force['not_judged']} not judged")
+    lines += ["", "under the theorem's cascade premise (counted from t0, the time the force "
+              "estimate has entered its band; from t = 0 above assumes an exact estimate from "
+              "the start):"]
+    for q, label in (("e1", "e1"), ("s_ec", "s_ec")):
+        agg, cascade = claims.get(f"{q}_max"), cert.get("cascade", {}).get(q)
+        if agg is None or cascade is None:
+            continue
+        worst = "not settled in every start" if agg["measured_s"] is None \
+            else f"{agg['measured_s']:.3f} s after t0"
+        lines.append(f"- {label}: worst {worst} against {agg['bound_name']} = "
+                     f"{agg['bound_s']:g} s: {_verdict(agg)}")
+        lines.append(f"  inside its bound from t0: {cascade['inside']} of {n} starts, "
+                     f"{cascade['outside']} outside, {cascade['not_judged']} not judged")
+    for c in cert["claims"]:
+        cause = c.get("cause")
+        if cause:
+            lines.append(f"- cause of {c['id']} FAIL: {cause['label']} (re-run: "
+                         f"{', '.join(cause['runs'])})")
+            lines += [f"  - {line}" for line in cause["lines"]]
+    lines.append("")
     for q, w in cert["worst"].items():
         q0 = w["values"].get("q0")
         where = f" -> {w['replay']}" if w.get("replay") else ""
         settled = "not settled" if w["settling_s"] is None else f"{w['settling_s']:.3f} s"
         lines.append(f"- worst start for {q}: run {w['index']} ({w['run_id']}), "
                      f"{settled}, q0 = {_fmt(q0)}{where}")
-    lines += ["", "certificate HOLDS" if cert["passed"] else "certificate FAILS"]
+    lines += ["", ("certificate HOLDS" if cert["passed"] else "certificate FAILS")
+              + " under the cascade premise; from t = 0 (exact estimate assumed) it "
+              + ("holds" if cert.get("passed_exact_start") else "fails")]
     return "\n".join(lines)
 
 
@@ -237,6 +323,11 @@ def certificate_figure(cert: Mapping[str, Any], records: Sequence[Mapping[str, A
         return np.array([math.nan if (r.get("metrics", {}).get(q) or {}).get(field) is None
                          else float(r["metrics"][q][field]) for r in records])
 
+    def theorem_column(field: str) -> np.ndarray:
+        vals = [((r.get("metrics", {}).get("theorem") or {}).get("s_ec") or {}).get(field)
+                for r in records]
+        return np.array([math.nan if v is None else float(v) for v in vals])
+
     n = cert["starts"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     e1 = column("e1", "settling_s")
@@ -253,19 +344,31 @@ def certificate_figure(cert: Mapping[str, Any], records: Sequence[Mapping[str, A
     s, bound = column("s_ec", "settling_s"), column("s_ec", "bound_s")
     ok = np.isfinite(s) & np.isfinite(bound)
     inside = ok & (s <= bound)
-    b.scatter(bound[inside], s[inside], s=8, color="tab:green", label="inside its bound")
+    b.scatter(bound[inside], s[inside], s=8, color="tab:green",
+              label="from t = 0: inside its bound")
     b.scatter(bound[ok & ~inside], s[ok & ~inside], s=18, color="tab:red", marker="x",
-              label="outside its bound")
+              label="from t = 0: outside its bound")
+    t0 = theorem_column("t0_s")
+    c_bound, c_s = theorem_column("bound_s") - t0, theorem_column("after_t0_s")
+    c_ok = np.isfinite(c_bound) & np.isfinite(c_s)
+    c_in = c_ok & (c_s <= c_bound)
+    b.scatter(c_bound[c_in], c_s[c_in], s=10, facecolors="none", edgecolors="tab:blue",
+              label="from t0 (cascade): inside")
+    b.scatter(c_bound[c_ok & ~c_in], c_s[c_ok & ~c_in], s=22, color="tab:purple",
+              marker="+", label="from t0 (cascade): outside")
     lim = [0, cert["bounds"]["t_ec2"] * 1.05]
     b.plot(lim, lim, "k--", lw=1, label="settling = Lemma-1 bound")
     b.axhline(cert["bounds"]["t_ec2"], color="tab:red", lw=1, label="T_ec2 (any start)")
-    b.set_xlabel("Lemma-1 bound T_ec2 (1 − exp(−‖s_ec(0)‖^ρ)) [s]")
-    b.set_ylabel("settling time of s_ec into 1e-3 [s]")
+    b.set_xlabel("Lemma-1 bound T_ec2 (1 − exp(−‖s_ec(t_start)‖^ρ)) [s], t_start = 0 or t0")
+    b.set_ylabel("settling time of s_ec into 1e-3, from t_start [s]")
     unsettled = int(np.sum(~np.isfinite(s)))
-    b.set_title(f"s_ec: {cert['inside']['s_ec']} / {n} inside their bound"
-                + (f", {unsettled} unsettled" if unsettled else ""))
+    cas = cert.get("cascade", {}).get("s_ec", {})
+    b.set_title(f"s_ec inside its bound: {cert['inside']['s_ec']} / {n} from t = 0, "
+                f"{cas.get('inside', 0)} / {n} from t0"
+                + (f"; {unsettled} unsettled" if unsettled else ""), fontsize=9)
     b.legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"{cert['name']}: {n} random starts, "
-                 f"{'HOLDS' if cert['passed'] else 'FAILS'}")
+    fig.suptitle(f"{cert['name']}: {n} random starts; cascade premise "
+                 f"{'HOLDS' if cert['passed'] else 'FAILS'}, from t = 0 "
+                 f"{'holds' if cert.get('passed_exact_start') else 'fails'}")
     return fig
 
