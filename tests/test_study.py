@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,7 +62,7 @@ def test_cell_metrics_against_a_direct_computation(twolink):
 
 def test_study_writes_table_json_report_and_figures(tmp_path):
     out = run_study(tmp_path / "s", quick=True, axes=("delay",), duration=1.5, workers=1)
-    assert out.total == 6  # (nominal, delay = 1) x 3 observers x 1 controller
+    assert out.total == 8  # (nominal, delay = 1) x 4 observers x 1 controller
     rows = list(csv.DictReader(out.csv.open()))
     assert len(rows) == out.total
     data = json.loads(out.json.read_text())
@@ -103,3 +104,47 @@ def test_study_check_exit_code(tmp_path, capsys):
     assert main(argv) == EXIT_OK
     assert main(argv + ["--check"]) == EXIT_CLAIMS_FAILED
     assert "cells hold" in capsys.readouterr().out
+
+
+def _claims_in(report: str) -> list[str]:
+    """The report's lines from its summary to the list of every cell."""
+    lines = report.splitlines()
+    return lines[lines.index("## Summary"):lines.index("## Every cell")]
+
+
+def test_report_claims_regenerate_from_the_csv(tmp_path):
+    """The report's sentences read only the table: regenerated from study.csv they match,
+    for a fresh study and for the committed one in docs/study."""
+    from arbitrary_time.study.outputs import claim_lines, from_csv
+
+    out = run_study(tmp_path / "s", quick=True, axes=("encoder",), duration=0.5, workers=1)
+    rows = from_csv(out.csv.read_text())
+    assert claim_lines(rows) == _claims_in(out.report.read_text())
+    assert all(r["horizon_limited"] for r in rows)  # 0.5 s < 3 × 3 s
+    assert "horizon-limited" in out.report.read_text()
+    docs = Path(__file__).resolve().parent.parent / "docs" / "study"
+    rows = from_csv((docs / "study.csv").read_text())
+    assert claim_lines(rows) == _claims_in((docs / "report.md").read_text())
+
+
+def test_study_has_the_matched_momentum_observer_and_a_differenced_encoder():
+    from arbitrary_time.study.grid import (
+        AXES,
+        QUICK_VARIANTS,
+        Cell,
+        base_config,
+        matched_momentum_gain,
+    )
+
+    base = base_config("twolink", 1.0)
+    gain = matched_momentum_gain(base)
+    # K = ln(E0/ε)/T_o2 with E0 = ‖τ_ext(0)‖: the first-order decay enters the band at T_o2
+    e0 = np.linalg.norm(simulate(base.replace(duration=2e-4, record_every=1))["tau_ext"][0])
+    assert gain == pytest.approx(np.log(e0 / 1e-2) / 1.0)
+    assert e0 * np.exp(-gain * 1.0) == pytest.approx(1e-2)
+    assert "momentum / matched T_o2" in QUICK_VARIANTS
+    config = cell_config(Cell((("encoder", 2 ** 16),), "momentum / matched T_o2",
+                              "arbitrary_time"), base, gain)
+    assert config.observer == "momentum" and config.observer_params["gain"] == gain
+    assert config.sensor["velocity"] == "difference"
+    assert AXES["encoder"].apply(base, 0) == base

@@ -23,13 +23,14 @@ from typing import Any, Callable
 from ..files import output_lock, staged_directory
 from ..paper.experiments import Job, run_jobs
 from ..sweep.executors import default_workers
-from .grid import AXES, CONTROLLERS, PAIRS, cell_config, cells
+from .grid import AXES, CONTROLLERS, PAIRS, cell_config, cells, matched_momentum_gain
 from .grid import base_config as nominal
 from .measure import cell_metrics
 
 Progress = Callable[[str, float], None]
-QUICK_DURATION = 4.0  # [s]: past the 3 s e1 bound
-FULL_DURATION = 6.0  # [s]
+HORIZON_FACTOR = 3.0  # a verdict needs a horizon of this many times the longest bound
+QUICK_DURATION = 9.0  # [s]: three times the 3 s e1 bound
+FULL_DURATION = 9.0  # [s]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,7 +62,8 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
         robot: a registered robot or a URDF path (the paper's arm by default).
         lock: joints to freeze (None: the robot's own default).
         quick: the small grid (for CI: 3 observers, 1 controller, 2 values per axis).
-        duration: simulated time per cell [s] (default 4 s quick, 6 s full).
+        duration: simulated time per cell [s] (default 9 s, three times the e1 bound;
+            a shorter one marks the cells horizon-limited).
         axes: only these axes (default all, see :data:`grid.AXES`).
         workers: worker processes (default: every core).
         progress: ``progress(label, fraction)`` while the runs go.
@@ -111,17 +113,21 @@ def _run_into(folder: Path, robot: str, lock: tuple[str, ...] | None, quick: boo
     if lock is not None:
         base = base.replace(lock=tuple(lock))
     grid = cells(quick, axes)
-    jobs = [Job(c.name, cell_config(c, base), ("t", "e1", "tau", "tau_ext", "tau_ext_hat",
-                                                "alpha_o", "s_ec")) for c in grid]
+    gain = matched_momentum_gain(base)
+    jobs = [Job(c.name, cell_config(c, base, gain), ("t", "e1", "tau", "tau_ext",
+                                                      "tau_ext_hat", "alpha_o", "s_ec"))
+            for c in grid]
     workers = workers or default_workers()
     outputs = run_jobs(jobs, workers=workers, progress=progress, done_weight=0.95)
     rows: list[dict[str, Any]] = []
     for c in grid:
         out = outputs[c.name]
         rows.append({"cell": c.name, "variant": c.variant, "controller": c.controller,
-                     "setting": dict(c.setting), **cell_metrics(out.result())})
+                     "setting": dict(c.setting),
+                     **cell_metrics(out.result(), HORIZON_FACTOR)})
     meta = {"robot": robot, "quick": quick, "duration_s": horizon, "axes": list(axes or AXES),
             "cells": len(rows), "workers": workers, "command": command,
+            "matched_momentum_gain": gain, "horizon_factor": HORIZON_FACTOR,
             "wall_time_s": round(time.perf_counter() - start, 1),
             "nominal": base.to_dict()}
     return write_outputs(folder, rows, meta), rows

@@ -7,7 +7,10 @@ Each axis moves one knob away from the nominal paper setting (the others stay no
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable
+
+import numpy as np
 
 from ..config import SimulationConfig
 from ..paper.experiments import paper_config
@@ -21,6 +24,15 @@ def _plant(config: SimulationConfig, **changes: Any) -> SimulationConfig:
 
 def _sensor(config: SimulationConfig, **changes: Any) -> SimulationConfig:
     return config.replace(sensor={**config.sensor, **changes})
+
+
+def _encoder(config: SimulationConfig, counts: float) -> SimulationConfig:
+    """An encoder of ``counts`` per revolution; a drive without a tachometer differences
+    its positions for q̇ (sensor ``velocity = "difference"``), so both come together.
+    """
+    if not counts:
+        return config
+    return _sensor(config, encoder_counts=int(counts), velocity="difference")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,8 +59,8 @@ AXES: dict[str, Axis] = {a.name: a for a in (
          lambda c, v: _sensor(c, noise_dq=float(v)), log=True),
     Axis("noise_q", "position noise std [rad]", (0, 1e-6, 1e-5, 1e-4), (0, 1e-5), 0,
          lambda c, v: _sensor(c, noise_q=float(v)), log=True),
-    Axis("encoder", "encoder counts per revolution (0 = exact)", (0, 2 ** 20, 2 ** 16, 2 ** 12),
-         (0, 2 ** 16), 0, lambda c, v: _sensor(c, encoder_counts=int(v))),
+    Axis("encoder", "encoder counts per revolution, velocity differenced (0 = exact q, q̇)",
+         (0, 2 ** 20, 2 ** 16, 2 ** 12), (0, 2 ** 16), 0, _encoder),
     Axis("delay", "measurement delay [control periods]", (0, 1, 2, 5), (0, 1), 0,
          lambda c, v: _sensor(c, delay=int(v))),
     Axis("control_period", "control period h [s] (plant step 1e-4 s)",
@@ -63,12 +75,33 @@ PAIRS: tuple[tuple[str, str], ...] = (("mass_error", "control_period"),
 
 @dataclasses.dataclass(frozen=True)
 class Variant:
-    """An observer configuration of the study: label, observer name and its parameters."""
+    """An observer configuration of the study: label, observer name and its parameters
+    (``matched``: the momentum observer's gain from :func:`matched_momentum_gain`).
+    """
 
     label: str
     observer: str
     params: tuple[tuple[str, Any], ...] = ()
     ablation: bool = False
+    matched: bool = False
+
+
+def matched_momentum_gain(base: SimulationConfig) -> float:
+    r"""The momentum observer's gain K [1/s] matched to the arbitrary-time observer's designed
+    settling time T_o2: its error decays as :math:`E_0 e^{-Kt}`, so it enters the force band
+    ε by T_o2 from the same start when :math:`K = \ln(E_0/ε)/T_o2`, with
+    :math:`E_0 = \max(\|τ_{ext}(0)\|, e\,ε)` the nominal run's initial external torque.
+    """
+    from ..metrics import BANDS
+    from ..observers import ArbitraryTimeParams
+    from ..simulation import simulate
+
+    t_o2 = float(ArbitraryTimeParams.from_mapping(
+        base.observer_params if base.observer == "arbitrary_time" else {}).T_o2)
+    band = BANDS["force_error"][0]
+    first = simulate(base.replace(duration=2 * base.control_period, record_every=1))
+    e0 = max(float(np.linalg.norm(first["tau_ext"][0])), math.e * band)
+    return math.log(e0 / band) / t_o2
 
 
 VARIANTS: tuple[Variant, ...] = (
@@ -80,8 +113,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("AT / oracle (ablation)", "arbitrary_time", (("rate_source", "oracle"),),
             ablation=True),
     Variant("momentum", "momentum"),  # its default gain K = 50 1/s, as in the paper comparison
+    Variant("momentum / matched T_o2", "momentum", matched=True),
 )
-QUICK_VARIANTS = ("AT / backward_difference", "AT / levant", "momentum")
+QUICK_VARIANTS = ("AT / backward_difference", "AT / levant", "momentum",
+                  "momentum / matched T_o2")
 CONTROLLERS = ("arbitrary_time", "computed_torque")
 QUICK_CONTROLLERS = ("arbitrary_time",)
 
@@ -140,7 +175,7 @@ def _setting(values: dict[str, float]) -> tuple[tuple[str, float], ...]:
 
 def cells(quick: bool, axes: tuple[str, ...] | None = None) -> list[Cell]:
     """Every cell: settings × observer variants × controllers (pairs only for the AT
-    controller and the backward-difference, levant and momentum observers).
+    controller and the backward-difference, levant and both momentum observers).
     """
     variants = [v.label for v in VARIANTS if not quick or v.label in QUICK_VARIANTS]
     controllers = QUICK_CONTROLLERS if quick else CONTROLLERS
@@ -155,10 +190,18 @@ def cells(quick: bool, axes: tuple[str, ...] | None = None) -> list[Cell]:
     return out
 
 
-def cell_config(cell: Cell, base: SimulationConfig) -> SimulationConfig:
-    """The run of a cell: the nominal config with its knobs, observer and controller."""
+def cell_config(cell: Cell, base: SimulationConfig,
+                momentum_gain: float | None = None) -> SimulationConfig:
+    """The run of a cell: the nominal config with its knobs, observer and controller
+    (``momentum_gain``: the matched variant's K, :func:`matched_momentum_gain` of ``base``
+    when not given).
+    """
     variant = next(v for v in VARIANTS if v.label == cell.variant)
-    config = base.replace(observer=variant.observer, observer_params=dict(variant.params),
+    params = dict(variant.params)
+    if variant.matched:
+        params["gain"] = momentum_gain if momentum_gain is not None else \
+            matched_momentum_gain(base)
+    config = base.replace(observer=variant.observer, observer_params=params,
                           controller=cell.controller)
     for name, value in cell.setting:
         config = AXES[name].apply(config, value)

@@ -25,8 +25,12 @@ E1_TARGET = float(_SMC.T_ec1 + _SMC.T_ec2)  # [s], the paper's e1 bound (3 s)
 FORCE_FROM = float(ArbitraryTimeParams().T_o2)  # [s], T_o2: the force window starts here
 
 
-def cell_metrics(result: SimulationResult) -> dict[str, Any]:
-    """The cell's numbers (JSON-ready: None where a quantity does not exist)."""
+def cell_metrics(result: SimulationResult, horizon_factor: float = 3.0) -> dict[str, Any]:
+    """The cell's numbers (JSON-ready: None where a quantity does not exist).
+
+    ``horizon_limited``: the run is shorter than ``horizon_factor`` times the e1 target, so
+    a settling seen by its end may not last (a verdict of that cell is provisional).
+    """
     t = result["t"]
     e1 = measure(result, "e1")
     params = result.metadata.get("observer", {}).get("params", {})
@@ -49,6 +53,8 @@ def cell_metrics(result: SimulationResult) -> dict[str, Any]:
         "peak_torque": float(np.abs(tau).max()) if tau.size else None,
         "alpha_max": float(result["alpha_o"].max()) if "alpha_o" in result else None,
         "oracle": bool(result.metadata.get("observer", {}).get("oracle")),
+        "horizon_limited": bool(float(result.metadata.get("config", {}).get(
+            "duration", t[-1] if len(t) else 0.0)) < horizon_factor * E1_TARGET),
     }
     out["holds"] = bool(out["e1_ok"] and out["force_ok"])
     for k, v in out.items():

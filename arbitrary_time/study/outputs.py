@@ -26,7 +26,7 @@ from .measure import E1_TARGET, FORCE_RMS_BAND  # noqa: E402
 
 COLUMNS = ("cell", "variant", "controller", "setting", "status", "diverged", "ended_at_s",
            "e1_settling_s", "e1_target_s", "e1_ok", "force_rms", "force_ok", "peak_torque",
-           "alpha_max", "oracle", "holds")
+           "alpha_max", "oracle", "horizon_limited", "holds")
 DPI = 130
 DEFAULT_VARIANT = "AT / backward_difference"
 RMS_RANGE = (1e-4, 10.0)  # [N m] colour range of the heat maps
@@ -74,6 +74,31 @@ def to_csv(rows: Iterable[Mapping[str, Any]]) -> str:
             cells.append("" if v is None else v)
         writer.writerow(cells)
     return buf.getvalue()
+
+
+def from_csv(text: str) -> list[dict[str, Any]]:
+    """The rows of :func:`to_csv` read back (numbers, booleans, None and the setting dict):
+    enough to regenerate the report's sentences (:func:`claim_lines`) from the table alone.
+    """
+    def knob(axis: str, text: str) -> float:  # the grid's own value (the CSV prints %g)
+        x = float(text)
+        near = [v for v in AXES[axis].full if math.isclose(v, x, rel_tol=1e-5)]
+        return near[0] if near else x
+
+    def value(column: str, cell: str) -> Any:
+        if column == "setting":
+            return {} if cell == "" else \
+                {k: knob(k, v) for k, v in (kv.split("=") for kv in cell.split(";"))}
+        if cell == "":
+            return None
+        if cell in ("True", "False"):
+            return cell == "True"
+        if column in ("cell", "variant", "controller", "status"):
+            return cell
+        return float(cell)
+
+    reader = csv.DictReader(io.StringIO(text))
+    return [{c: value(c, row[c]) for c in COLUMNS} for row in reader]
 
 
 # --- selection ---------------------------------------------------------------------------------
@@ -202,7 +227,8 @@ def _verdict(r: Mapping[str, Any] | None) -> str:
         return f"✗ diverged at {r['ended_at_s']:.2f} s"
     e1 = "e1 not settled" if r["e1_settling_s"] is None else f"e1 {r['e1_settling_s']:.2f} s"
     rms = "—" if r["force_rms"] is None else f"{r['force_rms']:.2g} N m"
-    return f"{'✓' if r['holds'] else '✗'} {e1}, RMS {rms}"
+    limited = " (horizon-limited)" if r.get("horizon_limited") else ""
+    return f"{'✓' if r['holds'] else '✗'} {e1}, RMS {rms}{limited}"
 
 
 def _why(r: Mapping[str, Any]) -> str:
@@ -226,15 +252,26 @@ def _holds_range(rows, variant: str, ctrl: str, axis: str) -> str:
         return ""
     good = [v for v, r in cells if r["holds"]]
     bad = [(v, r) for v, r in cells if not r["holds"]]
+    limited = " (horizon-limited: the run is shorter than three times the bound)" \
+        if any(r.get("horizon_limited") for _, r in cells) else ""
     if not bad:
-        return f"holds at every value tried ({', '.join(_fmt(v) for v in values)})"
+        return f"holds at every value tried ({', '.join(_fmt(v) for v in values)}){limited}"
     first = bad[0]
     held = f"holds at {', '.join(_fmt(v) for v in good)}" if good else "holds nowhere"
-    return f"{held}; breaks at {_fmt(first[0])}: {_why(first[1])}"
+    return f"{held}; breaks at {_fmt(first[0])}: {_why(first[1])}{limited}"
 
 
 def report(rows, meta: Mapping[str, Any], figures: Mapping[str, Path]) -> str:
-    """The study in plain words, then every cell's numbers."""
+    """The study in plain words, then every cell's numbers. Every sentence about where the
+    method holds comes from :func:`claim_lines`, which reads only the CSV's columns.
+    """
+    gain = meta.get("matched_momentum_gain")
+    matched = "" if gain is None else (
+        f" `momentum / matched T_o2` is the classical observer with its gain matched to the "
+        f"arbitrary-time observer's designed T_o2: its error decays as E0 e^(−Kt), so it "
+        f"enters the force band ε by T_o2 from the same start when K = ln(E0/ε)/T_o2 = "
+        f"{gain:.3g} 1/s (E0 = ‖τ_ext(0)‖ of the nominal run); `momentum` keeps K = 50 1/s, "
+        f"the paper comparison's.")
     lines = [f"# Robustness study: {meta['robot']}", "",
              f"{meta['cells']} cells of {meta['duration_s']:g} s each "
              f"({'quick grid' if meta['quick'] else 'full grid'}; {meta['wall_time_s']} s wall "
@@ -245,29 +282,17 @@ def report(rows, meta: Mapping[str, Any], figures: Mapping[str, Path]) -> str:
              f"{E1_TARGET:g} s (the paper's bound T_ec1 + T_ec2, used as the target for the "
              f"computed-torque baseline too) and the RMS of the true force-estimate error "
              f"‖τ̂_ext − τ_ext‖ after T_o2 = 1 s stays below {FORCE_RMS_BAND:g} N m (20 ms after "
-             f"each contact switch left out). Everything else is a FAIL. Mass error and payload "
+             f"each contact switch left out). Everything else is a FAIL. A cell shorter than "
+             f"three times the e1 bound is marked *horizon-limited*: a settling seen by its end "
+             f"may not last. Mass error and payload "
              f"change the simulated arm only (the controller keeps the nominal model); friction "
              f"is a torque the model does not know, so the observer reports it as external "
-             f"force, which counts as an estimation error here.", ""]
+             f"force, which counts as an estimation error here. The encoder axis quantizes q "
+             f"and differences it for q̇ (sensor velocity = difference), as a drive without "
+             f"a tachometer does.{matched}", ""]
+    lines += claim_lines(rows)
     ctrls = sorted({r["controller"] for r in rows})
-    lines += ["## Summary", "", "| observer | controller | cells that hold |", "|---|---|---|"]
-    for ctrl in ctrls:
-        for var in _variants(rows, ctrl):
-            mine = [r for r in rows if r["variant"] == var and r["controller"] == ctrl]
-            lines.append(f"| {var} | {ctrl} | {sum(r['holds'] for r in mine)} / {len(mine)} |")
-    lines += ["", "## Where the method holds and where it breaks", ""]
     axes = [a for a in AXES if len(_axis_values(rows, a)) > 1]
-    for ctrl in ctrls:
-        lines.append(f"Controller **{ctrl}**:")
-        lines.append("")
-        for axis in axes:
-            lines.append(f"- *{AXES[axis].label}*:")
-            for var in _variants(rows, ctrl):
-                text = _holds_range(rows, var, ctrl, axis)
-                if text:
-                    lines.append(f"  - {var}: {text}.")
-        lines.append("")
-    lines += _recommendations(rows)
     lines += ["## Every cell", ""]
     for ctrl in ctrls:
         for axis in axes:
@@ -292,6 +317,35 @@ def report(rows, meta: Mapping[str, Any], figures: Mapping[str, Path]) -> str:
     lines += ["The oracle source reads the true external torque: it is an ablation that shows "
               "what a perfect differentiator would give, never an option for a real arm.", ""]
     return "\n".join(lines)
+
+
+def claim_lines(rows) -> list[str]:
+    """The report's summary, its "where it holds and breaks" sentences and its
+    recommendations, from the cells' table columns alone (see :func:`from_csv`).
+    """
+    lines: list[str] = []
+    ctrls = sorted({r["controller"] for r in rows})
+    lines += ["## Summary", "", "| observer | controller | cells that hold |", "|---|---|---|"]
+    for ctrl in ctrls:
+        for var in _variants(rows, ctrl):
+            mine = [r for r in rows if r["variant"] == var and r["controller"] == ctrl]
+            limited = sum(bool(r.get("horizon_limited")) for r in mine)
+            note = f" ({limited} horizon-limited)" if limited else ""
+            lines.append(f"| {var} | {ctrl} | {sum(r['holds'] for r in mine)} / {len(mine)}"
+                         f"{note} |")
+    lines += ["", "## Where the method holds and where it breaks", ""]
+    axes = [a for a in AXES if len(_axis_values(rows, a)) > 1]
+    for ctrl in ctrls:
+        lines.append(f"Controller **{ctrl}**:")
+        lines.append("")
+        for axis in axes:
+            lines.append(f"- *{AXES[axis].label}*:")
+            for var in _variants(rows, ctrl):
+                text = _holds_range(rows, var, ctrl, axis)
+                if text:
+                    lines.append(f"  - {var}: {text}.")
+        lines.append("")
+    return lines + _recommendations(rows)
 
 
 def _recommendations(rows) -> list[str]:
