@@ -208,12 +208,14 @@ def theorem_summary(result: SimulationResult) -> dict[str, dict[str, Any]]:
             controller_segments(result, quantity, force)
         v = theorem_verdict(result, quantity)
         origin = "start_s" if quantity == "force_error" else "t0_s"
-        delays = [None if s["measured_s"] is None or s.get(origin) is None
-                  else s["measured_s"] - s[origin] for s in segs
-                  if s["pass"] is not None or s["measured_s"] is not None]
+        delays: list[float | None] = [
+            None if s["measured_s"] is None or s.get(origin) is None
+            else float(s["measured_s"] - s[origin]) for s in segs
+            if s["pass"] is not None or s["measured_s"] is not None]
+        known = [d for d in delays if d is not None]
         out[quantity] = {"pass": v["pass"], "judged": v["judged"],
                          "t0_s": segs[0].get("t0_s") if segs else None,
                          "bound_s": segs[0].get("bound_s") if segs else None,
-                         "after_t0_s": (None if not delays or None in delays
-                                        else max(delays))}
+                         "after_t0_s": (max(known) if known and len(known) == len(delays)
+                                        else None)}
     return out

@@ -174,9 +174,10 @@ def test_fig5_states_the_peak_efforts(paper):
     peaks = metrics["scalar_test"]["peak_abs_u"]
     assert claims["fig5a.ours"]["peak_abs_u"] == peaks["ours"]
     assert claims["fig5a.predefined"]["peak_abs_u"] == peaks["predefined"]
-    effort = claims["fig5b.same_effort"]
-    assert effort["pass"] == (abs(peaks["ours"] - peaks["predefined"])
-                              <= 0.1 * max(peaks.values()))
+    effort = claims["fig5b.same_effort"]  # e(0) is not given: not applicable, numbers kept
+    assert effort["pass"] is None and "does not give e(0)" in effort["not_applicable"]
+    assert effort["measured_pass"] == (abs(peaks["ours"] - peaks["predefined"])
+                                       <= 0.1 * max(peaks.values()))
 
 
 def test_default_run_is_not_the_oracle(paper):
@@ -239,15 +240,25 @@ def test_sweep_is_recorded(paper):
 
 # --------------------------------------------------------------------------------------------
 def test_e1_and_s_ec_settle_within_their_bounds(claims):
-    e1, s_ec = claims["fig3.e1[Tec=1.5]"], claims["fig3.s_ec[Tec=1.5]"]
+    e1 = claims["fig3.e1[Tec=1.5].exact_start"]
+    s_ec = claims["fig3.s_ec[Tec=1.5].exact_start"]
     assert e1["pass"] and e1["measured_s"] < e1["bound_s"] == pytest.approx(3.0)
     assert s_ec["pass"] and s_ec["measured_s"] < s_ec["bound_s"]
+    assert e1["premise"] == s_ec["premise"] == "assumes an exact estimate from the start"
+    # under the cascade: counted from t0, the time the force estimate has entered its band
+    for cascade, exact in ((claims["fig3.e1[Tec=1.5]"], e1),
+                           (claims["fig3.s_ec[Tec=1.5]"], s_ec)):
+        assert cascade["pass"] and cascade["premise"].startswith("cascade")
+        first = cascade["segments"][0]
+        assert first["t0_s"] == claims["fig2.force_error"]["segments"][0]["measured_s"] > 0
+        assert cascade["measured_s"] == exact["measured_s"]
+        assert cascade["bound_s"] == pytest.approx(first["bound_s"])
     assert e1["measured_s"] == pytest.approx(REFERENCE_E1["1/3"], abs=TIME_TOLERANCE)
     assert s_ec["measured_s"] == pytest.approx(REFERENCE_S_EC, abs=TIME_TOLERANCE)
 
 
 def test_fast_setting_settles_within_one_second(claims):
-    e1 = claims["fig3.e1[Tec=0.5]"]
+    e1 = claims["fig3.e1[Tec=0.5].exact_start"]
     assert e1["pass"] and e1["measured_s"] < 1.0 == pytest.approx(e1["bound_s"])
 
 
@@ -273,6 +284,24 @@ def test_peak_torques_match_the_reference(paper):
 def test_force_estimate_converges_before_t_o2(claims):
     force = claims["fig2.force_error"]
     assert force["pass"] and force["measured_s"] < force["bound_s"]
+    assert force["from_t0"]["bound_s"] == 1.0  # T_o2, the observer's own bound
+
+
+def test_every_fail_carries_its_measured_cause(paper):
+    out, metrics, _ = paper
+    report = out.report.read_text()
+    failed = [c for c in metrics["claims"] if c["pass"] is False]
+    assert failed  # the quick reproduction has some (see the report)
+    for c in failed:
+        cause = c["cause"]
+        assert cause["label"] and cause["lines"], c["id"]
+        assert f"- `{c['id']}` (" in report and f"**Cause: {cause['label']}**" in report
+        for line in cause["lines"]:
+            assert f"  - {line}" in report
+    # the from-t = 0 surface of a contact task: a contact begins after its bound (no re-run)
+    late = next(c for c in failed if c["id"] == "panda_press_slide_release.s_ec.exact_start")
+    assert late["cause"]["label"] == "premise" and not late["cause"]["ablations"]
+    assert "a contact begins at" in late["cause"]["visible"][0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -362,8 +391,17 @@ def test_contact_tasks_are_judged(paper, claims, suffix, t_o2, step):
         name = f"{robot}_press_slide_release{suffix}"
         label = f"`{name}` (T_o1 = {t_o2:g} s, T_o2 = {t_o2:g} s, {step} step of Eq. (8)): at"
         assert label in report and f"T_o2 is {t_o2:g} s" in report
-        for what in ("e1", "force_error", "s_ec", "contact_force", "torque"):
-            assert isinstance(claims[f"{name}.{what}"]["pass"], bool)
+        for what in ("e1", "e1.exact_start", "force_error", "s_ec", "s_ec.exact_start",
+                     "contact_force", "torque", "force_recovery"):
+            assert isinstance(claims[f"{name}.{what}"]["pass"], bool), what
+        recovery = claims[f"{name}.force_recovery"]
+        assert recovery["claim_type"] == "task" and recovery["requirement_s"] == 0.02
+        assert claims[f"{name}.force_error"]["claim_type"] == "theorem"
+        # the theorem's window after each switch is the observer's own: T_α + T_o2
+        for seg in claims[f"{name}.force_error"]["segments"]:
+            assert seg["bound_s"] == pytest.approx(seg["start_s"] + seg["gain_allowance_s"]
+                                                   + t_o2)
+            assert 0.0 <= seg["gain_allowance_s"] < np.pi / (2 * np.sqrt(470.0))
         row = next(r for r in metrics["contact"] if r["run"] == name)
         assert row["status"] == "completed"
         assert 0.0 < row["max_penetration_m"] < 5e-3

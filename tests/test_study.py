@@ -114,7 +114,8 @@ def _claims_in(report: str) -> list[str]:
 
 def test_report_claims_regenerate_from_the_csv(tmp_path):
     """The report's sentences read only the table: regenerated from study.csv they match,
-    for a fresh study and for the committed one in docs/study."""
+    for a fresh study and for the committed one in docs/study.
+    """
     from arbitrary_time.study.outputs import claim_lines, from_csv
 
     out = run_study(tmp_path / "s", quick=True, axes=("encoder",), duration=0.5, workers=1)

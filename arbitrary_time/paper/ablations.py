@@ -56,7 +56,7 @@ def _sample_value(result: SimulationResult, quantity: str, exact: bool) -> float
 
 def claim_judge(claim: Mapping[str, Any]) -> Judge:
     """A function judging ``claim`` again on re-run results ({run name: result})."""
-    kind, quantity = claim["kind"], claim.get("quantity")
+    kind, quantity = claim["kind"], str(claim.get("quantity"))
     exact = claim["id"].endswith(".exact_start")
 
     def settling(results: Mapping[str, SimulationResult]) -> dict[str, Any]:
@@ -131,10 +131,10 @@ def attach_causes(claims: Sequence[MutableMapping[str, Any]],
         if wanted else {}
     for claim, runs, by_ablation in plans:
         judge = claim_judge(claim)
-        outcomes = {}
-        for ablation, names in by_ablation.items():
+        outcomes: dict[str, dict[str, Any]] = {}
+        for ablation_name, names in by_ablation.items():
             results = {n.split("~")[0]: done[n].result() for n in names}
-            outcomes[ablation] = judge(results)
+            outcomes[ablation_name] = judge(results)
         phrases = visible_causes(claim) if claim["kind"] in ("settling", "recovery") else []
         claim["cause"] = {**diagnosis(outcomes, phrases), "runs": runs}
     return {"runs": len(wanted), "wall_time_s": round(time.perf_counter() - start, 1)}

@@ -11,12 +11,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import metrics
-from ..premises import theorem_summary
 from ..config import SimulationConfig
 from ..controllers import AdmittanceParams
 from ..environments import ENVIRONMENTS, JointSpringParams
 from ..exceptions import ConfigError
 from ..model import load_robot
+from ..premises import theorem_summary
 from ..references import REFERENCES
 from ..robots import ROBOTS
 from ..scenarios import FORCE_RECOVERY_REQUIREMENT

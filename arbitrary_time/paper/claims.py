@@ -155,7 +155,8 @@ def ordering_claim(claim_id: str, section: str, text: str, labels: Sequence[str]
     """A claim that measured settling times strictly increase in the given order."""
     known = [x for x in times if x is not None]
     ok = len(known) == len(times) and all(a < b for a, b in zip(known, known[1:]))
-    return {"id": claim_id, "section": section, "text": text, "kind": "ordering", "claim_type": "figure",
+    return {"id": claim_id, "section": section, "text": text, "kind": "ordering",
+            "claim_type": "figure",
             "labels": list(labels), "measured_s": list(times), "pass": bool(ok)}
 
 
@@ -170,7 +171,8 @@ def ratio_claim(claim_id: str, section: str, text: str, ours: SimulationResult,
         if ours_value > 0:
             ratio = other_value / ours_value
         ok = other_value >= RATIO_FACTOR * ours_value
-    return {"id": claim_id, "section": section, "text": text, "kind": "ratio", "claim_type": "figure",
+    return {"id": claim_id, "section": section, "text": text, "kind": "ratio",
+            "claim_type": "figure",
             "quantity": quantity, "unit": BANDS[quantity][1], "time_s": RATIO_TIME,
             "ours": ours_value, "other": other_value, "ratio": ratio, "factor": RATIO_FACTOR,
             "pass": ok}
@@ -189,7 +191,8 @@ def faster_claim(claim_id: str, section: str, text: str, ours: SimulationResult,
     band, unit = BANDS[quantity]
     times = [settling_time(r["t"], error_norm(r, quantity), band) for r in (ours, other)]
     ok = times[0] is not None and (times[1] is None or times[0] < times[1])
-    return {"id": claim_id, "section": section, "text": text, "kind": "faster", "claim_type": "figure",
+    return {"id": claim_id, "section": section, "text": text, "kind": "faster",
+            "claim_type": "figure",
             "quantity": quantity, "band": band, "unit": unit, "ours_s": times[0],
             "other_s": times[1], "pass": bool(ok)}
 
@@ -205,7 +208,8 @@ def flattening_claim(claim_id: str, section: str, text: str, result: SimulationR
     reduction = 1.0 - float(np.max(q_r)) / float(np.max(q_d))
     predicted = ke / (Kd + ke)
     ok = abs(reduction - predicted) <= FLATTENING_TOLERANCE * predicted
-    return {"id": claim_id, "section": section, "text": text, "kind": "flattening", "claim_type": "figure",
+    return {"id": claim_id, "section": section, "text": text, "kind": "flattening",
+            "claim_type": "figure",
             "measured": reduction, "predicted": predicted, "tolerance": FLATTENING_TOLERANCE,
             "pass": bool(ok)}
 
@@ -232,7 +236,8 @@ def effort_claim(claim_id: str, section: str, text: str, ours: np.ndarray,
     """
     peaks = float(np.max(np.abs(ours))), float(np.max(np.abs(other)))
     spread = abs(peaks[0] - peaks[1]) / max(peaks)
-    return {"id": claim_id, "section": section, "text": text, "kind": "effort", "claim_type": "figure",
+    return {"id": claim_id, "section": section, "text": text, "kind": "effort",
+            "claim_type": "figure",
             "ours": peaks[0], "other": peaks[1], "spread": spread,
             "tolerance": EFFORT_TOLERANCE, "pass": bool(spread <= EFFORT_TOLERANCE)}
 
@@ -247,7 +252,8 @@ def aggregate_claim(claim_id: str, section: str, text: str, values: Sequence[flo
     known = [v for v in values if v is not None]
     worst = max(known) if len(known) == len(values) and known else None
     index = values.index(worst if worst is not None else None) if values else None
-    return {"id": claim_id, "section": section, "text": text, "kind": "aggregate", "claim_type": "theorem",
+    return {"id": claim_id, "section": section, "text": text, "kind": "aggregate",
+            "claim_type": "theorem",
             "quantity": quantity, "band": BANDS[quantity][0], "unit": BANDS[quantity][1],
             "samples": len(values), "unsettled": len(values) - len(known),
             "measured_s": worst, "worst_sample": index, "bound_s": bound,

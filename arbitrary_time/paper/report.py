@@ -331,7 +331,8 @@ def _sweep(m: Mapping[str, Any]) -> list[str]:
             "the table *Initial-condition sweep* above.", "",
             "<details><summary>Every sample</summary>", ""] + \
         _table(("#", "q(0) [rad]", "‖s_ec(0)‖", "e1 settles", "s_ec settles",
-                "s_ec bound from t = 0 (Lemma 1)", "s_ec verdict from t = 0", "peak ‖s_ec‖ after bound",
+                "s_ec bound from t = 0 (Lemma 1)", "s_ec verdict from t = 0",
+                "peak ‖s_ec‖ after bound",
                 "force error while s_ec outside", "force error settles",
                 "t0 (estimate in band)", "s_ec bound from t0", "s_ec verdict from t0",
                 "peak ‖τ‖∞"),
@@ -451,10 +452,11 @@ def _contact(m: Mapping[str, Any]) -> list[str]:
             "with the observer designed for the task's requirement (the force estimate back in "
             "its band within 20 ms of each switch; the scenario's rule: T_o1 = T_o2 a quarter "
             "of it, the rest left to the adaptive gain's growth, and the implicit step of "
-            "Eq. (8), docs/paper-notes.md §13-14) and, as `…_paper_observer`, with the paper's observer "
-            "values. The claims are in the tables headed by robot and scenario above; e1 "
-            "leaves its band at the touch too, and its verdict only says it was back before "
-            "T_ec1 + T_ec2 counted from t = 0.", ""] + notes + [""] + \
+            "Eq. (8), docs/paper-notes.md §13-14) and, as `…_paper_observer`, with the "
+            "paper's observer values. The claims are in the tables headed by robot and "
+            "scenario above: the theorem's per segment between touch and lift-off, counted "
+            "from the time the estimate is back in its band, and from t = 0 (which a touch "
+            "after the bound is outside of).", ""] + notes + [""] + \
         _table(("run", "observer", "status", "max penetration", "deepest reference",
                 "f_n while judged [N] mean (min … max)",
                 "max ‖F̂ − f‖ outside switch windows (after T_o2)",
