@@ -144,6 +144,9 @@ def add_certify_parser(sub: Any, formatter: type) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default atc-certify/<robot>)")
     p.add_argument("--check", action="store_true",
                    help="exit with code 7 when the certificate fails")
+    p.add_argument("--results-page", metavar="FILE.md",
+                   help="also write the verdicts as a results page (docs/results/...) with "
+                        "the command and the code's provenance")
     add_executor_args(p)
 
 
@@ -165,6 +168,12 @@ def cmd_certify(args: argparse.Namespace) -> int:
     print(f"{cert['executed']} runs now, {cert['stored_earlier']} stored earlier, on "
           f"{cert['executor']}: {cert['wall_time_s']:.1f} s")
     print(f"certificate: {out / 'certificate.json'}, figure: {out / cert['figure']}")
+    if args.results_page:
+        from ..files import atomic_write
+        from .certify import results_page
+
+        atomic_write(Path(args.results_page), results_page(cert, out))
+        print(f"results page: {args.results_page}")
     if args.check and not cert["passed"]:
         raise ClaimsFailed("the certificate FAILS (see certificate.md)", str(out))
     return EXIT_OK
