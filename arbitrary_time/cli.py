@@ -179,6 +179,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
                        help="figure format (each figure's data is saved beside it as CSV)")
     paper.add_argument("--check", action="store_true",
                        help="exit 7 when a claim fails (default: report it and exit 0)")
+    paper.add_argument("--results-page", metavar="FILE.md",
+                       help="also write the verdicts and their causes as a results page "
+                            "(docs/results/...)")
     paper.add_argument("--quiet", action="store_true",
                        help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -441,6 +444,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print(f"metrics: {outputs.metrics}")
         for name, path in outputs.figures.items():
             print(f"figure:  {path}")
+    if args.results_page:
+        from .files import atomic_write
+        from .paper.report import verdict_page
+
+        metrics = json.loads(outputs.metrics.read_text(encoding="utf-8"))
+        command = "atc-sim " + " ".join(sys.argv[1:])
+        atomic_write(Path(args.results_page), verdict_page(metrics, command))
     print("all claims PASS" if outputs.passed else f"some claims FAIL (see {outputs.report})")
     if args.check and not outputs.passed:
         raise ClaimsFailed("a claim of the reproduction failed", str(outputs.report))

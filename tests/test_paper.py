@@ -135,8 +135,10 @@ def test_report_verdicts_agree_with_metrics(paper):
     assert from_report == from_json
     overall = "PASS" if metrics["passed"] else "FAIL"
     assert f"**Overall: {overall}:" in text
-    assert out.passed == metrics["passed"] == all(c["pass"] is not False
-                                                  for c in metrics["claims"])
+    # the controller claims from t = 0 assume an exact estimate: beside the overall verdict
+    assert out.passed == metrics["passed"] == all(
+        c["pass"] is not False for c in metrics["claims"] if not c["id"].endswith(".exact_start"))
+    assert "the same from t = 0 (assumes an exact estimate from the start" in text
 
 
 def test_runs_that_leave_their_joint_range_are_not_judged(paper):

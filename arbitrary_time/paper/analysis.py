@@ -33,6 +33,7 @@ from .experiments import (
     robot_job_name,
     sweep_job_name,
 )
+from .report import overall
 from .scalar import EFFORT_E0, ScalarRun, effort_ratio
 from .scalar import parameters as scalar_parameters
 
@@ -320,7 +321,7 @@ def build_metrics(plan: Plan, outputs: Mapping[str, RunOutput], q0s: np.ndarray,
         "robots": robots,
         "contact": contact,
         "claims": claims,
-        "passed": all(c["pass"] is not False for c in claims),
+        "passed": overall(claims),
     }
 
 

@@ -18,7 +18,7 @@ from .ablations import attach_causes
 from .analysis import build_metrics
 from .experiments import Plan, Progress, all_jobs, run_jobs, sweep_initial_conditions
 from .figures import figure_files, make_figures
-from .report import write_metrics, write_report
+from .report import overall, write_metrics, write_report
 from .scalar import run_scalar_test
 
 RUN_SHARE = 0.9  # progress fraction reported once every simulation is done
@@ -72,6 +72,7 @@ def run_paper(out_dir: Path, *, quick: bool = False, progress: Progress | None =
         scalar = run_scalar_test(plan.scalar_duration)
         metrics = build_metrics(plan, outputs, q0s, scalar)
         metrics["ablations"] = attach_causes(metrics["claims"], outputs, workers)
+        metrics["passed"] = overall(metrics["claims"])
         figures = make_figures(outputs, scalar, metrics["sweep"], stage, figure_format)
         if progress is not None:
             progress("figures", (1.0 + RUN_SHARE) / 2)
