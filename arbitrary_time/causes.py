@@ -25,6 +25,8 @@ from .config import SimulationConfig
 
 MODEL_KEYS = ("mass_scale", "payload_mass", "viscous_friction", "coulomb_friction")
 CATEGORY_ORDER = ("sensor", "model", "discretization", "premise")
+#: run only when the first phase explains nothing (twice the steps of the run)
+SECOND_PHASE = ("half_period",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,13 +77,20 @@ ABLATIONS: tuple[Ablation, ...] = (
 )
 
 
-def ablated_configs(config: SimulationConfig, quantity: str | None = None
-                    ) -> list[tuple[Ablation, SimulationConfig]]:
+def ablated_configs(config: SimulationConfig, quantity: str | None = None,
+                    phase: int | None = None) -> list[tuple[Ablation, SimulationConfig]]:
     """Every ablation that applies to ``config`` (and to a claim on ``quantity``), with the
-    changed configuration.
+    changed configuration; ``phase`` 1 or 2 keeps only that phase's (:data:`SECOND_PHASE`).
     """
     return [(a, a.apply(config)) for a in ABLATIONS
-            if a.applies(config) and relevant(a, quantity)]
+            if a.applies(config) and relevant(a, quantity)
+            and (phase is None or (a.name in SECOND_PHASE) == (phase == 2))]
+
+
+def second_phase_needed(outcomes: Mapping[str, Mapping[str, Any]],
+                        phrases: Sequence[str]) -> bool:
+    """The costly ablations run only for a FAIL that nothing cheaper has explained."""
+    return not phrases and not any(o.get("pass") for o in outcomes.values())
 
 
 def label(outcomes: Mapping[str, Mapping[str, Any]], phrases: Sequence[str] = ()) -> str:
@@ -135,7 +144,10 @@ def run_ablations(config: SimulationConfig,
                 return exc.result
 
     outcomes = {a.name: judge(simulate_fn(changed))
-                for a, changed in ablated_configs(config, quantity)}
+                for a, changed in ablated_configs(config, quantity, phase=1)}
+    if second_phase_needed(outcomes, phrases):
+        outcomes.update({a.name: judge(simulate_fn(changed))
+                         for a, changed in ablated_configs(config, quantity, phase=2)})
     return diagnosis(outcomes, phrases)
 
 
@@ -207,19 +219,24 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
     from .simulation import simulate
 
     failing = [q for q, v in summary.get("theorem", {}).items() if v["pass"] is False]
-    if not failing:
-        return
     results: dict[str, Any] = {}
+
+    def simulate_once(name: str, changed: SimulationConfig, description: str) -> Any:
+        if name not in results:
+            if progress is not None:
+                progress(description)
+            try:
+                results[name] = simulate(changed)
+            except SimulationDiverged as exc:
+                results[name] = exc.result
+        return results[name]
+
     for quantity in failing:
         phrases = visible_causes({"segments": summary["theorem"][quantity]["segments"]})
-        outcomes = {}
-        for ablation, changed in ablated_configs(config, quantity):
-            if ablation.name not in results:
-                if progress is not None:
-                    progress(ablation.description)
-                try:
-                    results[ablation.name] = simulate(changed)
-                except SimulationDiverged as exc:
-                    results[ablation.name] = exc.result
-            outcomes[ablation.name] = _theorem_judge(quantity)(results[ablation.name])
+        judge = _theorem_judge(quantity)
+        outcomes = {a.name: judge(simulate_once(a.name, c, a.description))
+                    for a, c in ablated_configs(config, quantity, phase=1)}
+        if second_phase_needed(outcomes, phrases):
+            outcomes.update({a.name: judge(simulate_once(a.name, c, a.description))
+                             for a, c in ablated_configs(config, quantity, phase=2)})
         summary["theorem"][quantity]["cause"] = diagnosis(outcomes, phrases)

@@ -13,7 +13,13 @@ import time
 from typing import Any, Callable, Mapping, MutableMapping, Sequence
 
 from .. import metrics
-from ..causes import ablated_configs, diagnosis, needs_rerun, visible_causes
+from ..causes import (
+    ablated_configs,
+    diagnosis,
+    needs_rerun,
+    second_phase_needed,
+    visible_causes,
+)
 from ..config import SimulationConfig
 from ..premises import theorem_summary, theorem_verdict
 from ..results import SimulationResult
@@ -103,38 +109,44 @@ def attach_causes(claims: Sequence[MutableMapping[str, Any]],
                   progress: Any = None) -> dict[str, Any]:
     """Re-run every failing claim's runs with each ablation and store ``claim["cause"]``.
 
-    Returns the ablation runs' bookkeeping (``runs``, ``wall_time_s``) for the metrics.
+    Two phases: every cheap ablation first; the costly ones (:data:`~arbitrary_time.causes.
+    SECOND_PHASE`) only for a claim that nothing in the first phase explains. Returns the
+    ablation runs' bookkeeping (``runs``, ``wall_time_s``) for the metrics.
     """
     start = time.perf_counter()
-    failing = [c for c in claims if c["pass"] is False]
-    wanted: dict[str, Job] = {}
-    plans: list[tuple[MutableMapping[str, Any], list[str], dict[str, list[str]]]] = []
-    for claim in failing:
+    plans: list[tuple[MutableMapping[str, Any], list[str], list[str]]] = []
+    for claim in (c for c in claims if c["pass"] is False):
         phrases = visible_causes(claim) if claim["kind"] in ("settling", "recovery") else []
         runs = claim_runs(claim) if needs_rerun(phrases) else []
         if phrases and not runs:
             claim["cause"] = diagnosis({}, phrases)
-            continue
-        if not runs:
-            claim["cause"] = {"label": "not measured", "ablations": {}, "lines": [
-                f"no ablation re-run for a {claim['kind']} claim"]}
-            continue
-        by_ablation: dict[str, list[str]] = {}
-        for run in runs:
-            config = SimulationConfig.from_mapping(outputs[run].metadata["config"])
-            for ablation, changed in ablated_configs(config, claim_quantity(claim)):
-                name = f"{run}~{ablation.name}"
-                wanted.setdefault(name, Job(name, changed))
-                by_ablation.setdefault(ablation.name, []).append(name)
-        plans.append((claim, runs, by_ablation))
-    done = run_jobs(list(wanted.values()), workers=workers, progress=progress) \
-        if wanted else {}
-    for claim, runs, by_ablation in plans:
-        judge = claim_judge(claim)
-        outcomes: dict[str, dict[str, Any]] = {}
-        for ablation_name, names in by_ablation.items():
-            results = {n.split("~")[0]: done[n].result() for n in names}
-            outcomes[ablation_name] = judge(results)
-        phrases = visible_causes(claim) if claim["kind"] in ("settling", "recovery") else []
-        claim["cause"] = {**diagnosis(outcomes, phrases), "runs": runs}
-    return {"runs": len(wanted), "wall_time_s": round(time.perf_counter() - start, 1)}
+        elif not runs:
+            claim["cause"] = {"label": "not measured", "visible": [], "ablations": {},
+                              "lines": [f"no ablation re-run for a {claim['kind']} claim"]}
+        else:
+            plans.append((claim, runs, phrases))
+    done: dict[str, RunOutput] = {}
+    outcomes: dict[str, dict[str, dict[str, Any]]] = {c["id"]: {} for c, _, _ in plans}
+    for phase in (1, 2):
+        todo = [(c, runs, phrases) for c, runs, phrases in plans
+                if phase == 1 or second_phase_needed(outcomes[c["id"]], phrases)]
+        wanted: dict[str, Job] = {}
+        names: dict[str, dict[str, list[str]]] = {}
+        for claim, runs, _ in todo:
+            for run in runs:
+                config = SimulationConfig.from_mapping(outputs[run].metadata["config"])
+                for ablation, changed in ablated_configs(config, claim_quantity(claim), phase):
+                    name = f"{run}~{ablation.name}"
+                    if name not in done:
+                        wanted.setdefault(name, Job(name, changed))
+                    names.setdefault(claim["id"], {}).setdefault(ablation.name, []).append(name)
+        if wanted:
+            done.update(run_jobs(list(wanted.values()), workers=workers, progress=progress))
+        for claim, _, _ in todo:
+            judge = claim_judge(claim)
+            for ablation_name, runs_done in names.get(claim["id"], {}).items():
+                results = {n.split("~")[0]: done[n].result() for n in runs_done}
+                outcomes[claim["id"]][ablation_name] = judge(results)
+    for claim, runs, phrases in plans:
+        claim["cause"] = {**diagnosis(outcomes[claim["id"]], phrases), "runs": runs}
+    return {"runs": len(done), "wall_time_s": round(time.perf_counter() - start, 1)}

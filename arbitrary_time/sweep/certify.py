@@ -144,7 +144,7 @@ def attach_causes(spec: SweepSpec, certificate: dict[str, Any],
     """For each failing judged claim, re-run its worst (or first ``CAUSE_STARTS`` failing)
     starts with every ablation of :mod:`arbitrary_time.causes` and store ``claim["cause"]``.
     """
-    from ..causes import diagnosis
+    from ..causes import diagnosis, second_phase_needed
     from ..paper.ablations import claim_judge, claim_quantity
 
     by_index = {p.index: p for p in spec.points}
@@ -159,14 +159,19 @@ def attach_causes(spec: SweepSpec, certificate: dict[str, Any],
             continue
         judge = claim_judge(claim)
         outcomes: dict[str, Any] = {}
-        for ablation_name, results in _ablated(by_index, records, picks, claim_quantity(claim),
-                                               cache).items():
-            outcomes[ablation_name] = judge(results)
+        for phase in (1, 2):
+            if phase == 2 and not second_phase_needed(outcomes, ()):
+                break
+            for ablation_name, results in _ablated(by_index, records, picks,
+                                                   claim_quantity(claim), cache,
+                                                   phase).items():
+                outcomes[ablation_name] = judge(results)
         claim["cause"] = {**diagnosis(outcomes),
                           "runs": [records[i]["run_id"] for i in picks]}
 
 
-def _ablated(by_index, records, picks, quantity, cache) -> dict[str, dict[str, Any]]:
+def _ablated(by_index, records, picks, quantity, cache,
+             phase: int) -> dict[str, dict[str, Any]]:
     """{ablation: {start name: result}} for the picked starts (simulated once each)."""
     from ..causes import ablated_configs
     from ..exceptions import SimulationDiverged
@@ -176,7 +181,7 @@ def _ablated(by_index, records, picks, quantity, cache) -> dict[str, dict[str, A
     out: dict[str, dict[str, Any]] = {}
     for i in picks:
         config = by_index[records[i]["index"]].config
-        for ablation, changed in ablated_configs(config, quantity):
+        for ablation, changed in ablated_configs(config, quantity, phase):
             key = (i, ablation.name)
             if key not in cache:
                 try:
