@@ -196,7 +196,8 @@ def _claim_cells(c: Mapping[str, Any]) -> tuple[str, str, str]:
                          f"{VERDICT[c['measured_pass']]})")
         return band, measured, f"{_s(c['bound_s'])} ({c['bound_name']})"
     if kind == "recovery":
-        times = ", ".join(recovery_ms(x) for x in c["recovery_s"]) or "no switch"
+        times = ", ".join("never (to the next switch or the end)" if x is None
+                          else f"{1e3 * x:.0f} ms" for x in c["recovery_s"]) or "no switch"
         return ("force band", f"back in band after {times} (switches at "
                 f"{', '.join(f'{x:.3f}' for x in c['switch_times_s'])} s)",
                 f"≤ {1e3 * c['requirement_s']:g} ms after each switch")
