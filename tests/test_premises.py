@@ -57,7 +57,7 @@ def _synthetic(switch: float | None = 2.0, offset: float = 0.0,
               "s_ec": s_ec, "e1": e1, "alpha_o": np.full((t.size, 1), 10.0),
               "r_o": np.zeros((t.size, 1))}
     meta = {"observer": {"name": "arbitrary_time",
-                         "params": {"T_o2": 1.0, "beta_od": 0.1, "gamma_o": GAMMA,
+                         "params": {"T_o1": 1.0, "T_o2": 1.0, "beta_od": 0.1, "gamma_o": GAMMA,
                                     "eps_o": EPS}},
             "controller": {"name": "arbitrary_time",
                            "params": {"T_ec1": 1.5, "T_ec2": 1.5, "rho_ec2": 1 / 3}}}
@@ -126,3 +126,22 @@ def test_true_torque_ablation_feeds_the_controller_the_true_torque():
     assert r.metadata["observer"]["oracle"] is True
     np.testing.assert_array_equal(r["tau_ext_hat"][1:], r["tau_ext"][1:])
     assert np.abs(r["tau_ext"][0]).max() > 1.0  # the spring acts from the start
+
+
+def test_run_summary_states_the_premise_and_a_visible_cause():
+    """`atc-sim run`'s summary: s_ec from t = 0 (bound 0 s for a start on the surface) FAILs
+    because a contact begins after the bound; under the cascade premise it holds.
+    """
+    from arbitrary_time.metrics import summarize
+
+    r = _synthetic(switch=2.0)
+    s_ec = np.where((r["t"] >= 2.0) & (r["t"] < 2.05), 0.01, 0.0)[:, None] * np.array([1, 0])
+    r = SimulationResult({**{k: r[k] for k in r.keys()}, "s_ec": s_ec,
+                          "tau": np.zeros((r["t"].size, 2))}, r.metadata)
+    summary = summarize(r)
+    m = summary["settling"]["s_ec"]
+    assert m["pass"] is False and m["premise"] == "assumes an exact estimate from the start"
+    assert m["cause"] == ["a contact begins at 2.000 s, after the bound 0.000 s counted from "
+                          "t = 0"]
+    theorem = summary["theorem"]["s_ec"]
+    assert theorem["pass"] is True and theorem["segments_judged"] == 2
