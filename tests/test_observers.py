@@ -126,11 +126,11 @@ def test_standalone_observer_reproduces_simulator(twolink, observer, params):
 
 
 def test_oracle_flag_and_truth_only_to_oracle(twolink):
-    """Only the oracle reads the true torque; the simulator passes it to nothing else and
-    labels runs that used it.
+    """Only the oracle and the true_torque ablation read the true torque; the simulator passes
+    it to nothing else and labels runs that used it.
     """
-    assert all(not cls.reads_true_torque for cls in OBSERVERS.values())
-    cases = [("arbitrary_time", {"rate_source": "oracle"}, True),
+    assert [n for n, cls in OBSERVERS.items() if cls.reads_true_torque] == ["true_torque"]
+    cases = [("arbitrary_time", {"rate_source": "oracle"}, True), ("true_torque", {}, True),
              ("arbitrary_time", {"rate_source": "backward_difference"}, False),
              ("arbitrary_time", {"rate_source": "sliding_mode"}, False),
              ("momentum", {}, False), ("none", {}, False)]
