@@ -353,13 +353,16 @@ def certificate_figure(cert: Mapping[str, Any], records: Sequence[Mapping[str, A
               label="from t = 0: inside its bound")
     b.scatter(bound[ok & ~inside], s[ok & ~inside], s=18, color="tab:red", marker="x",
               label="from t = 0: outside its bound")
-    t0 = theorem_column("t0_s")
+    t0 = theorem_column("t0_s")  # the first segment's; a verdict spans every segment
     c_bound, c_s = theorem_column("bound_s") - t0, theorem_column("after_t0_s")
+    verdict = [((r.get("metrics", {}).get("theorem") or {}).get("s_ec") or {}).get("pass")
+               for r in records]
     c_ok = np.isfinite(c_bound) & np.isfinite(c_s)
-    c_in = c_ok & (c_s <= c_bound)
+    c_in = c_ok & np.array([v is True for v in verdict], dtype=bool)
     b.scatter(c_bound[c_in], c_s[c_in], s=10, facecolors="none", edgecolors="tab:blue",
               label="from t0 (cascade): inside")
-    b.scatter(c_bound[c_ok & ~c_in], c_s[c_ok & ~c_in], s=22, color="tab:purple",
+    c_out = c_ok & np.array([v is False for v in verdict], dtype=bool)
+    b.scatter(c_bound[c_out], c_s[c_out], s=22, color="tab:purple",
               marker="+", label="from t0 (cascade): outside")
     lim = [0, cert["bounds"]["t_ec2"] * 1.05]
     b.plot(lim, lim, "k--", lw=1, label="settling = Lemma-1 bound")
