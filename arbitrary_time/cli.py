@@ -126,6 +126,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                         "URDF's path> for a URDF file)")
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--no-ablations", action="store_true",
+                   help="do not re-run a failing theorem verdict with the ablations that "
+                        "measure its cause (sensor, model, discretization, premise)")
     add_allow_functions(p)
 
 
@@ -178,6 +181,9 @@ def _add_paper_parser(sub: Any, formatter: type) -> None:
                        help="figure format (each figure's data is saved beside it as CSV)")
     paper.add_argument("--check", action="store_true",
                        help="exit 7 when a claim fails (default: report it and exit 0)")
+    paper.add_argument("--results-page", metavar="FILE.md",
+                       help="also write the verdicts and their causes as a results page "
+                            "(docs/results/...)")
     paper.add_argument("--quiet", action="store_true",
                        help="no progress output; the verdict line is still printed")
     paper.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -298,7 +304,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             bar.close()
         if compiling:
             record_compile_seconds(bar.warmup_seconds)
-        summary = _save_run(result, config, model, out, args.html, html_inside)
+        summary = _save_run(result, config, model, out, args.html, html_inside,
+                            ablate=not args.no_ablations, quiet=args.quiet)
     if not args.quiet:
         _print_summary(summary, result, out, args.html)
     _warn_joint_ranges(summary["joint_limits"], result)
@@ -335,13 +342,21 @@ def _html_in_output(html: str | None, out: Path) -> str | None:
 
 
 def _save_run(result, config, model, out: Path, html: str | None,
-              html_inside: str | None) -> dict[str, Any]:
-    """Save the run's files as one unit (result, metadata, config, summary, inner HTML)."""
+              html_inside: str | None, ablate: bool = False,
+              quiet: bool = True) -> dict[str, Any]:
+    """Save the run's files as one unit (result, metadata, config, summary, inner HTML);
+    ``ablate``: re-run it once per ablation for each failing theorem verdict first.
+    """
+    from .causes import attach_run_causes
     from .config import to_toml
     from .joint_ranges import excursions
     from .metrics import summarize
 
     summary = summarize(result)
+    if ablate and result.status == "completed":
+        attach_run_causes(summary, config, None if quiet else
+                          lambda what: print(f"a theorem verdict fails: re-running with {what}",
+                                             file=sys.stderr))
     summary["status"] = result.status
     summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
     summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
@@ -388,8 +403,23 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
             if s["measured_s"] is not None else f"has not settled below {band} by the end"
         verdict = "the run ends before it" if s["run_ends_before_bound"] else \
             {True: "PASS", False: "FAIL", None: ""}[s["pass"]]
-        bound = "" if s["bound_s"] is None else f" (bound {s['bound_s']:.3f} s: {verdict})"
+        if s.get("cause"):
+            verdict += ": " + "; ".join(s["cause"])
+        premise = ", from t = 0: assumes an exact estimate from the start" \
+            if s.get("mode") == "exact_start" else ""
+        bound = "" if s["bound_s"] is None else \
+            f" (bound {s['bound_s']:.3f} s{premise}: {verdict})"
         print(f"  {key:11s} {settled}{bound}")
+        theorem = summary.get("theorem", {}).get(key)
+        if theorem is not None:
+            word = {True: "PASS", False: "FAIL", None: "not judged"}[theorem["pass"]]
+            cause = theorem.get("cause")
+            why = f"; cause: {cause['label']}" if cause else ""
+            print(f"  {'':11s} under the theorem's premise ({theorem['segments_passed']} of "
+                  f"{theorem['segments_judged']} segments between contact switches hold): "
+                  f"{word}{why}")
+            for line in (cause or {}).get("lines", []):
+                print(f"  {'':13s}- {line}")
     print(f"  peak |tau| = {summary['peak_torque'] or 0.0:.4g} N m; saturated steps: "
           f"{meta.get('saturated_steps', 0)}")
     print(f"results in {printable(out)}/ (result.npz, metadata.json, config.toml, "
@@ -482,6 +512,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print(f"metrics: {outputs.metrics}")
         for name, path in outputs.figures.items():
             print(f"figure:  {path}")
+    if args.results_page:
+        from .files import atomic_write
+        from .paper.report import verdict_page
+
+        metrics = json.loads(outputs.metrics.read_text(encoding="utf-8"))
+        command = "atc-sim " + " ".join(sys.argv[1:])
+        atomic_write(Path(args.results_page), verdict_page(metrics, command))
     print("all claims PASS" if outputs.passed else f"some claims FAIL (see {outputs.report})")
     if args.check and not outputs.passed:
         raise ClaimsFailed("a claim of the reproduction failed", str(outputs.report))
