@@ -513,10 +513,12 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         for name, path in outputs.figures.items():
             print(f"figure:  {path}")
     if args.results_page:
-        from .files import atomic_write
+        from .files import atomic_write, read_text_bounded
         from .paper.report import verdict_page
+        from .results import MAX_METADATA_BYTES
 
-        metrics = json.loads(outputs.metrics.read_text(encoding="utf-8"))
+        metrics = json.loads(read_text_bounded(outputs.metrics, MAX_METADATA_BYTES,
+                                               "metrics.json"))
         command = "atc-sim " + " ".join(sys.argv[1:])
         atomic_write(Path(args.results_page), verdict_page(metrics, command))
     print("all claims PASS" if outputs.passed else f"some claims FAIL (see {outputs.report})")

@@ -41,18 +41,22 @@ def checkout_revision(root: Path) -> dict[str, Any] | None:
     return {"git_revision": revision, "dirty": None if status is None else bool(status)}
 
 
+def package_folder() -> Path:
+    """The installed package's folder (where the build hook writes :data:`BUILD_INFO`)."""
+    return Path(__file__).resolve().parent
+
+
 def provenance() -> dict[str, Any]:
     """The running code's revision: ``git_revision`` (or None), ``dirty`` and ``source``.
 
     ``source`` is ``"checkout"`` (read from git now), ``"build"`` (recorded when the wheel was
     built) or ``"unknown"``.
     """
-    live = checkout_revision(Path(__file__).resolve().parent.parent)
+    live = checkout_revision(package_folder().parent)
     if live is not None:
         return {**live, "source": "checkout"}
     try:
-        text = read_text_bounded(Path(__file__).resolve().parent / BUILD_INFO, MAX_BUILD_INFO,
-                                 BUILD_INFO)
+        text = read_text_bounded(package_folder() / BUILD_INFO, MAX_BUILD_INFO, BUILD_INFO)
         recorded = json.loads(text)
     except (ArbitraryTimeError, ValueError):
         recorded = {}

@@ -32,7 +32,7 @@ def test_checkout_revision_of_a_git_tree(tmp_path):
 def installed(monkeypatch, tmp_path):
     """Pretend the package is installed (no checkout) with its files in tmp_path."""
     monkeypatch.setattr(prov, "checkout_revision", lambda root: None)
-    monkeypatch.setattr(prov.resources, "files", lambda package: tmp_path)
+    monkeypatch.setattr(prov, "package_folder", lambda: tmp_path)
     return tmp_path
 
 
