@@ -262,3 +262,33 @@ def test_closed_loop_run_folder_recovers_the_plant(twolink, trajectory, tmp_path
     assert np.all(np.abs(est[big] - true[big]) <= 0.01 * np.abs(true[big]))
     np.testing.assert_allclose(result.friction.viscous, 0.3, rtol=0.01)
     np.testing.assert_allclose(result.friction.coulomb, 0.5, rtol=0.01)
+
+
+def test_a_drive_preset_run_is_identified_from_its_measured_signals(twolink, trajectory,
+                                                                    tmp_path):
+    """Under ``[sensor] preset = "drive_1khz"`` a run folder holds the plant's true q and the
+    measured q_meas (20-bit counts) / dq_meas (encoder difference); the recording is the
+    measured one, the signals a real log would hold.
+    """
+    from arbitrary_time.config import SimulationConfig, load_config_file
+    from arbitrary_time.identification.excite_output import (
+        excitation_config,
+        write_excitation,
+    )
+    from arbitrary_time.identification.recording import joint_coordinates, read_recording
+    from arbitrary_time.results import SimulationResult
+    from arbitrary_time.simulation import simulate
+
+    folder = tmp_path / "excite"
+    write_excitation(folder, excitation_config(SimulationConfig(robot="twolink"), 2.0),
+                     trajectory[0], twolink.joint_names)
+    config = load_config_file(folder / "config.toml").replace(
+        plant=PLANT, sensor={"preset": "drive_1khz"})
+    simulate(config).save(tmp_path / "run")
+    saved = SimulationResult.load(tmp_path / "run")
+    rec = read_recording(tmp_path / "run", twolink)
+    quantum = 2 * np.pi / 2**20
+    assert np.max(np.abs(saved["q_meas"] - saved["q"])) > 0.1 * quantum  # they differ
+    np.testing.assert_array_equal(rec.theta, joint_coordinates(twolink, saved["q_meas"]))
+    np.testing.assert_array_equal(rec.dq, saved["dq_meas"])
+    assert not np.allclose(rec.dq, saved["dq"], rtol=0, atol=1e-9)
