@@ -10,7 +10,8 @@
    with the drive's sensing (the run folder's measured q, q-dot, what a real log holds), identify,
    free-space runs under drive_1khz with the nominal, the drive-identified and the
    ideally-identified model (the last separates the identification's error from the preset's
-   own force-estimate floor).
+   own force-estimate floor), the latter again with f_c = 0 in plant and model, and the
+   preset on an arm equal to its URDF (no model error).
 3. The 2-link arm: base-parameter error against encoder resolution and position noise.
 4. FIGAROH's QR base parameters on the same 2-link data (if figaroh is installed).
 
@@ -22,9 +23,11 @@ from __future__ import annotations
 
 import argparse
 import platform
+import shutil
 import subprocess
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +35,7 @@ import numpy as np
 from arbitrary_time.config import SimulationConfig
 from arbitrary_time.identification.excitation import design
 from arbitrary_time.identification.excite_output import excitation_config, write_excitation
+from arbitrary_time.identification.friction import FRICTION_FILE, read_friction
 from arbitrary_time.identification.identify import IdentifySettings, identify
 from arbitrary_time.identification.outputs import write_identification
 from arbitrary_time.identification.regressor import standard_parameters
@@ -42,6 +46,7 @@ from arbitrary_time.simulation import simulate
 
 PANDA_PLANT = {"mass_scale": [1.2], "payload_mass": 0.5, "viscous_friction": [0.3],
                "coulomb_friction": [0.5]}
+NO_COULOMB_PLANT = {**PANDA_PLANT, "coulomb_friction": [0.0]}
 TWOLINK_PLANT = {"mass_scale": [1.2], "viscous_friction": [0.3], "coulomb_friction": [0.5]}
 NOISE = [(0, 0.0), (2**20, 0.0), (2**16, 0.0), (0, 1e-5), (0, 1e-4), (2**14, 1e-4)]
 
@@ -63,6 +68,9 @@ def excite_and_record(robot: str, plant: dict, folder: Path, seed: int, duration
 
 
 DRIVE = {"preset": "drive_1khz"}
+#: [rad/s] a joint slower than this is "near a reversal": about one encoder count per control
+#: period of drive_1khz (2 pi / 2^20 / 1e-3 s = 6.0e-3 rad/s), six times the tanh's v_s
+SLOW_SPEED = 6e-3
 
 
 def free_space(robot: str, plant: dict, identified: str, duration: float,
@@ -76,8 +84,21 @@ def free_space(robot: str, plant: dict, identified: str, duration: float,
     t = result["t"]
     err = np.linalg.norm(result["tau_ext_hat"] - result["tau_ext"], axis=1)
     after = t >= (force["bound_s"] or 0.0)
+    slow = np.any(np.abs(result["dq"]) < SLOW_SPEED, axis=1) & after
     return {"median": float(np.median(err[after])), "bound": force["bound_s"],
-            "e1_settle": e1["measured_s"], "e1_bound": e1["bound_s"], "e1_pass": e1["pass"]}
+            "e1_settle": e1["measured_s"], "e1_bound": e1["bound_s"], "e1_pass": e1["pass"],
+            "e1_peak": e1["peak_after_bound"], "slow_fraction": float(slow.sum() / after.sum()),
+            "median_slow": float(np.median(err[slow])) if slow.any() else float("nan"),
+            "median_fast": float(np.median(err[after & ~slow]))}
+
+
+def without_coulomb(id_dir: Path, out: Path) -> Path:
+    """A copy of an identification folder whose friction has f_c = 0 (offset kept)."""
+    panda = load_robot("panda")
+    shutil.copytree(id_dir, out)
+    fr = read_friction(out / FRICTION_FILE, panda.joint_names)
+    (out / FRICTION_FILE).write_text(replace(fr, coulomb=np.zeros_like(fr.coulomb)).to_toml())
+    return out
 
 
 def base_errors(result, plant_model) -> tuple[float, float]:
@@ -112,14 +133,23 @@ def figaroh_row(result) -> str:
             f"difference of the predicted torques {np.max(np.abs(ours - theirs)):.3g} N m")
 
 
-def free_space_table(rows: list[tuple[str, dict]]) -> list[str]:
+def free_space_table(rows: list[tuple[str, dict]], split: bool = False) -> list[str]:
     """The free-space runs as a Markdown table."""
-    lines = ["| model | median ‖τ̂_ext − τ_ext‖ after T_o2 [N m] | e1 settles [s] | "
-             "e1 bound [s] |", "|---|---|---|---|"]
+    head = "| model | median ‖τ̂_ext − τ_ext‖ after T_o2 [N m] | e1 settles [s] | e1 bound [s] |"
+    rule = "|---|---|---|---|"
+    if split:
+        head += (" max e1 after its bound [rad] | share of samples with a joint slower than "
+                 f"{SLOW_SPEED:g} rad/s | median error there / elsewhere [N m] |")
+        rule += "---|---|---|"
+    lines = [head, rule]
     for label, row in rows:
         settle = "never" if row["e1_settle"] is None else f"{row['e1_settle']:.3f}"
-        lines.append(f"| {label} | {row['median']:.4g} | {settle} | "
-                     f"{row['e1_bound']} ({'PASS' if row['e1_pass'] else 'FAIL'}) |")
+        line = (f"| {label} | {row['median']:.4g} | {settle} | "
+                f"{row['e1_bound']} ({'PASS' if row['e1_pass'] else 'FAIL'}) |")
+        if split:
+            line += (f" {row['e1_peak']:.2g} | {100 * row['slow_fraction']:.1f} % | "
+                     f"{row['median_slow']:.3g} / {row['median_fast']:.3g} |")
+        lines.append(line)
     return lines
 
 
@@ -198,6 +228,10 @@ def panda_drive(folder: Path, ideal_id: Path) -> list[str]:
     nominal = free_space("panda", PANDA_PLANT, "", 10.0, DRIVE)
     ident = free_space("panda", PANDA_PLANT, str(id_dir), 10.0, DRIVE)
     ideal = free_space("panda", PANDA_PLANT, str(ideal_id), 10.0, DRIVE)
+    no_coulomb = free_space("panda", NO_COULOMB_PLANT,
+                            str(without_coulomb(ideal_id, folder / "id-no-coulomb")), 10.0,
+                            DRIVE)
+    exact = free_space("panda", {}, "", 10.0, DRIVE)
     return [
         "## Panda: the same pipeline under `[sensor] preset = \"drive_1khz\"`",
         "",
@@ -218,10 +252,21 @@ def panda_drive(folder: Path, ideal_id: Path) -> list[str]:
         "",
         *free_space_table([("nominal URDF", nominal),
                            ("identified (drive_1khz recording)", ident),
-                           ("identified (ideal recording)", ideal)]),
+                           ("identified (ideal recording)", ideal),
+                           ("identified (ideal recording), f_c = 0 in plant and model",
+                            no_coulomb),
+                           ("nominal URDF, plant = the URDF (no mismatch, no friction)",
+                            exact)], split=True),
         "",
         f"Ratio nominal / identified (drive_1khz recording): "
-        f"{nominal['median'] / ident['median']:.1f}x (T_o2 = {nominal['bound']} s).",
+        f"{nominal['median'] / ident['median']:.1f}x (T_o2 = {nominal['bound']} s). "
+        "The last three rows separate the causes: the model identified from the ideal "
+        "recording in the same drive_1khz loop (the identification's error taken out), the "
+        "same with the Coulomb friction removed from the plant and the model, and the "
+        "preset with no model error at all (its own floor on this task). \"Slower than\": "
+        "any joint's true speed, the samples around its velocity reversals, where the "
+        "observer's friction model f_c tanh(q̇/v_s) is evaluated at the measured velocity "
+        "(the encoder difference, one count per period = 6e-3 rad/s = 6 v_s).",
         "",
     ]
 
