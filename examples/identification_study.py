@@ -264,9 +264,19 @@ def panda_drive(folder: Path, ideal_id: Path) -> list[str]:
         "recording in the same drive_1khz loop (the identification's error taken out), the "
         "same with the Coulomb friction removed from the plant and the model, and the "
         "preset with no model error at all (its own floor on this task). \"Slower than\": "
-        "any joint's true speed, the samples around its velocity reversals, where the "
-        "observer's friction model f_c tanh(q̇/v_s) is evaluated at the measured velocity "
-        "(the encoder difference, one count per period = 6e-3 rad/s = 6 v_s).",
+        "any joint's true speed below one encoder count per control period (6e-3 rad/s = "
+        "6 v_s), i.e. around its velocity reversals; there the Coulomb term "
+        "f_c tanh(q̇/v_s) turns within less than one count of the measured velocity (the "
+        "observer's friction model is evaluated at that measured velocity, the plant's at "
+        "the true one). The f_c = 0 row removes both; which of the two (the observer's "
+        "friction estimate, or the plant sticking under the torque held for 1 ms) "
+        "dominates is not separated here.",
+        "",
+        f"Reached with drive_1khz: median {ident['median']:.3g} N m; the identification's "
+        f"own share {ident['median'] - ideal['median']:+.2g} N m (against the ideally "
+        f"identified model in the same loop); the preset's floor with no model error "
+        f"{exact['median']:.3g} N m (docs/results/real_arm.md reports the same loop's band, "
+        "the largest error after T_o2, about 0.14 N m; this page gives medians).",
         "",
     ]
 
