@@ -210,15 +210,30 @@ def _theorem_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
     return judge
 
 
+def _settling_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
+    from .metrics import measure
+
+    def judge(result: Any) -> dict[str, Any]:
+        m = measure(result, quantity)
+        shown = [("never" if x is None else f"{x:.3f} s") for x in (m["measured_s"], m["bound_s"])]
+        return {"pass": m["pass"], "detail": f"{quantity} {shown[0]} against {shown[1]}"}
+    return judge
+
+
 def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
-                      progress: Callable[[str], None] | None = None) -> None:
-    """For each theorem verdict of a run's summary that FAILs, re-run the run once per
-    ablation and store ``summary["theorem"][q]["cause"]`` (:func:`diagnosis`).
+                      progress: Callable[[str], None] | None = None,
+                      not_measured: str | None = None) -> None:
+    """Give every failing claim of a run's summary its cause (:func:`diagnosis`).
+
+    Each theorem verdict that FAILs gets ``summary["theorem"][q]["cause"]``; each settling
+    claim that FAILs (e.g. s_ec counted from t = 0) gets ``summary["settling"][q]["diagnosis"]``
+    beside its visible ``cause`` phrases. A FAIL that no visible cause explains is re-run
+    once per ablation (each ablation's run shared by all claims), unless ``not_measured``
+    says why it is not (then it is labelled ``not measured`` with that line).
     """
     from .exceptions import SimulationDiverged
     from .simulation import simulate
 
-    failing = [q for q, v in summary.get("theorem", {}).items() if v["pass"] is False]
     results: dict[str, Any] = {}
 
     def simulate_once(name: str, changed: SimulationConfig, description: str) -> Any:
@@ -231,12 +246,27 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
                 results[name] = exc.result
         return results[name]
 
-    for quantity in failing:
-        phrases = visible_causes({"segments": summary["theorem"][quantity]["segments"]})
-        judge = _theorem_judge(quantity)
+    def cause(quantity: str, phrases: Sequence[str],
+              judge: Callable[[Any], dict[str, Any]]) -> dict[str, Any]:
+        if not needs_rerun(phrases):
+            return diagnosis({}, phrases)
+        if not_measured is not None:
+            found = diagnosis({}, phrases)
+            if not phrases:
+                found["lines"] = [f"not measured: {not_measured}"]
+            return found
         outcomes = {a.name: judge(simulate_once(a.name, c, a.description))
                     for a, c in ablated_configs(config, quantity, phase=1)}
         if second_phase_needed(outcomes, phrases):
             outcomes.update({a.name: judge(simulate_once(a.name, c, a.description))
                              for a, c in ablated_configs(config, quantity, phase=2)})
-        summary["theorem"][quantity]["cause"] = diagnosis(outcomes, phrases)
+        return diagnosis(outcomes, phrases)
+
+    for quantity, verdict in summary.get("theorem", {}).items():
+        if verdict["pass"] is False:
+            verdict["cause"] = cause(quantity, visible_causes({"segments": verdict["segments"]}),
+                                     _theorem_judge(quantity))
+    for quantity, claim in summary.get("settling", {}).items():
+        if claim["pass"] is False:
+            claim["diagnosis"] = cause(quantity, claim.get("cause", []),
+                                       _settling_judge(quantity))

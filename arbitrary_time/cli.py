@@ -127,8 +127,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--html", metavar="FILE", help="also write a single-file HTML replay")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--no-ablations", action="store_true",
-                   help="do not re-run a failing theorem verdict with the ablations that "
-                        "measure its cause (sensor, model, discretization, premise)")
+                   help="do not re-run a failing claim with the ablations that measure its "
+                        "cause (sensor, model, discretization, premise); a cause visible "
+                        "without a re-run (e.g. the run ends before the bound) is still given")
     add_allow_functions(p)
 
 
@@ -345,7 +346,8 @@ def _save_run(result, config, model, out: Path, html: str | None,
               html_inside: str | None, ablate: bool = False,
               quiet: bool = True) -> dict[str, Any]:
     """Save the run's files as one unit (result, metadata, config, summary, inner HTML);
-    ``ablate``: re-run it once per ablation for each failing theorem verdict first.
+    every failing claim first gets its cause (``ablate``: re-run once per ablation when no
+    visible cause explains it; otherwise its cause says it was not measured and why).
     """
     from .causes import attach_run_causes
     from .config import to_toml
@@ -353,10 +355,14 @@ def _save_run(result, config, model, out: Path, html: str | None,
     from .metrics import summarize
 
     summary = summarize(result)
-    if ablate and result.status == "completed":
-        attach_run_causes(summary, config, None if quiet else
-                          lambda what: print(f"a theorem verdict fails: re-running with {what}",
-                                             file=sys.stderr))
+    not_measured = None if ablate else \
+        "run without --no-ablations to re-run it with each ablation (sensor, model, " \
+        "discretization, premise)"
+    if result.status != "completed":
+        not_measured = f"the run did not complete ({result.status}); no ablation is re-run"
+    attach_run_causes(summary, config, None if quiet else
+                      lambda what: print(f"a claim fails: re-running with {what}",
+                                         file=sys.stderr), not_measured=not_measured)
     summary["status"] = result.status
     summary["saturated_steps"] = result.metadata.get("saturated_steps", 0)
     summary["oracle"] = bool(result.metadata.get("observer", {}).get("oracle"))
@@ -405,11 +411,16 @@ def _print_summary(summary: dict[str, Any], result, out: Path, html: str | None)
             {True: "PASS", False: "FAIL", None: ""}[s["pass"]]
         if s.get("cause"):
             verdict += ": " + "; ".join(s["cause"])
+        measured = s.get("diagnosis") if not s.get("cause") else None
+        if measured:
+            verdict += f"; cause: {measured['label']}"
         premise = ", from t = 0: assumes an exact estimate from the start" \
             if s.get("mode") == "exact_start" else ""
         bound = "" if s["bound_s"] is None else \
             f" (bound {s['bound_s']:.3f} s{premise}: {verdict})"
         print(f"  {key:11s} {settled}{bound}")
+        for line in (measured or {}).get("lines", []):
+            print(f"  {'':13s}- {line}")
         theorem = summary.get("theorem", {}).get(key)
         if theorem is not None:
             word = {True: "PASS", False: "FAIL", None: "not judged"}[theorem["pass"]]

@@ -145,3 +145,26 @@ def test_run_summary_states_the_premise_and_a_visible_cause():
                           "t = 0"]
     theorem = summary["theorem"]["s_ec"]
     assert theorem["pass"] is True and theorem["segments_judged"] == 2
+
+
+def test_run_causes_without_re_runs_say_what_they_know():
+    """`atc-sim run --no-ablations`: a FAIL that a visible cause explains keeps it (label
+    premise), one that none explains is labelled "not measured" with the reason; neither is
+    re-run (the configuration is never simulated).
+    """
+    from arbitrary_time.causes import attach_run_causes
+    from arbitrary_time.config import SimulationConfig
+
+    late = ["a contact begins at 2.000 s, after the bound 0.000 s counted from t = 0"]
+    summary = {"settling": {"s_ec": {"pass": False, "cause": late},
+                            "e1": {"pass": False, "cause": []},
+                            "force_error": {"pass": True}},
+               "theorem": {"s_ec": {"pass": False, "segments": []}}}
+    attach_run_causes(summary, SimulationConfig(), not_measured="run without --no-ablations")
+    s_ec, e1 = summary["settling"]["s_ec"], summary["settling"]["e1"]
+    assert s_ec["diagnosis"]["label"] == "premise"
+    assert s_ec["diagnosis"]["lines"] == [f"premise not met: {late[0]}"]
+    for cause in (e1["diagnosis"], summary["theorem"]["s_ec"]["cause"]):
+        assert cause["label"] == "not measured" and not cause["ablations"]
+        assert cause["lines"] == ["not measured: run without --no-ablations"]
+    assert "diagnosis" not in summary["settling"]["force_error"]
