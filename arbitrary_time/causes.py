@@ -11,9 +11,13 @@ changed:
   control period;
 - ``premise``: holds once the estimate is exact (the ``true_torque`` ablation: the
   controller's premise of Lemma 1);
-- ``method``: fails under every ablation tried, its premise included.
+- ``method``: fails under every ablation tried, its premise included (for ``atc-sim run``,
+  also with all of them at once).
 
-Several labels can apply; all are listed, in the order above.
+Several labels can apply; all are listed, in the order above. ``atc-sim run`` tries, when no
+single ablation makes a claim hold, every applicable one at once (:data:`COMBINED`): if that
+holds, the label joins their categories with ``+`` (e.g. ``discretization + premise``: a
+residual that neither change alone brings inside the band).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ MODEL_KEYS = ("mass_scale", "payload_mass", "viscous_friction", "coulomb_frictio
 CATEGORY_ORDER = ("sensor", "model", "discretization", "premise")
 #: run only when the first phase explains nothing (twice the steps of the run)
 SECOND_PHASE = ("half_period",)
+COMBINED = "combined"  # every applicable ablation at once (atc-sim run's third phase)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +92,19 @@ def ablated_configs(config: SimulationConfig, quantity: str | None = None,
             and (phase is None or (a.name in SECOND_PHASE) == (phase == 2))]
 
 
+def combined_config(config: SimulationConfig, quantity: str | None = None
+                    ) -> tuple[list[Ablation], SimulationConfig]:
+    """Every ablation that applies to ``config`` (and to ``quantity``), applied one after the
+    other in :data:`ABLATIONS`' order, and the categories they test.
+    """
+    applied = []
+    for a in ABLATIONS:
+        if a.applies(config) and relevant(a, quantity):
+            applied.append(a)
+            config = a.apply(config)
+    return applied, config
+
+
 def second_phase_needed(outcomes: Mapping[str, Mapping[str, Any]],
                         phrases: Sequence[str]) -> bool:
     """The costly ablations run only for a FAIL that nothing cheaper has explained."""
@@ -103,16 +121,20 @@ def label(outcomes: Mapping[str, Mapping[str, Any]], phrases: Sequence[str] = ()
     found = [c for c in CATEGORY_ORDER if c in fixed]
     if found:
         return ", ".join(found)
+    together = outcomes.get(COMBINED) or {}
+    if together.get("pass"):
+        return " + ".join(c for c in CATEGORY_ORDER if c in together.get("categories", ()))
     return "method" if outcomes else "not measured"
 
 
 def describe(outcomes: Mapping[str, Mapping[str, Any]]) -> list[str]:
     """One line per ablation: what it changed, its verdict and its numbers."""
-    by_name = {a.name: a for a in ABLATIONS}
+    by_name = {a.name: a.description for a in ABLATIONS}
+    by_name[COMBINED] = "every ablation above at once"
     out = []
     for name, o in outcomes.items():
         verdict = {True: "PASS", False: "FAIL", None: "n/a"}[o.get("pass")]
-        out.append(f"{by_name[name].description}: {verdict} ({o.get('detail', '')})")
+        out.append(f"{by_name[name]}: {verdict} ({o.get('detail', '')})")
     return out
 
 
@@ -228,7 +250,8 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
     Each theorem verdict that FAILs gets ``summary["theorem"][q]["cause"]``; each settling
     claim that FAILs (e.g. s_ec counted from t = 0) gets ``summary["settling"][q]["diagnosis"]``
     beside its visible ``cause`` phrases. A FAIL that no visible cause explains is re-run
-    once per ablation (each ablation's run shared by all claims), unless ``not_measured``
+    once per ablation (each ablation's run shared by all claims; all of them at once when
+    none alone makes it hold, :data:`COMBINED`), unless ``not_measured``
     says why it is not (then it is labelled ``not measured`` with that line).
     """
     from .exceptions import SimulationDiverged
@@ -260,6 +283,12 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
         if second_phase_needed(outcomes, phrases):
             outcomes.update({a.name: judge(simulate_once(a.name, c, a.description))
                              for a, c in ablated_configs(config, quantity, phase=2)})
+        applied, together = combined_config(config, quantity)
+        if second_phase_needed(outcomes, phrases) and len(applied) > 1:
+            key = COMBINED + ":" + ",".join(a.name for a in applied)
+            outcomes[COMBINED] = {**judge(simulate_once(key, together,
+                                                        "every ablation above at once")),
+                                  "categories": sorted({a.category for a in applied})}
         return diagnosis(outcomes, phrases)
 
     for quantity, verdict in summary.get("theorem", {}).items():

@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from arbitrary_time.causes import ablated_configs, label, needs_rerun, visible_causes
+from arbitrary_time.causes import (
+    ablated_configs,
+    combined_config,
+    label,
+    needs_rerun,
+    visible_causes,
+)
 from arbitrary_time.functions import settling_time_bound
 from arbitrary_time.paper.experiments import paper_config
 from arbitrary_time.premises import gain_allowance, theorem_verdict
@@ -108,6 +114,11 @@ def test_visible_causes_and_labels():
         "discretization, premise"
     assert label({"implicit_steps": {"pass": False}}) == "method"
     assert label({}) == "not measured"
+    together = {"pass": True, "categories": ["premise", "discretization"]}
+    assert label({"exact_estimate": {"pass": False}, "combined": together}) == \
+        "discretization + premise"  # holds only with both changes at once
+    assert label({"exact_estimate": {"pass": False},
+                  "combined": {**together, "pass": False}}) == "method"
 
 
 def test_ablations_change_one_thing_each():
@@ -119,6 +130,10 @@ def test_ablations_change_one_thing_each():
     assert by_name["exact_estimate"].observer == "true_torque"
     assert "exact_estimate" not in dict((a.name, c) for a, c in ablated_configs(
         base, "force_error"))  # an exact estimate says nothing about the estimate's claim
+    applied, together = combined_config(base, "s_ec")
+    assert [a.name for a in applied] == [a.name for a, _ in ablated_configs(base, "s_ec")]
+    assert (together.sensor, together.plant, together.observer) == ({}, {}, "true_torque")
+    assert together.control_period == base.control_period / 2
 
 
 def test_true_torque_ablation_feeds_the_controller_the_true_torque():
