@@ -12,7 +12,8 @@ changed:
 - ``premise``: holds once the estimate is exact (the ``true_torque`` ablation: the
   controller's premise of Lemma 1);
 - ``method``: fails under every ablation tried, its premise included (for ``atc-sim run``,
-  also with all of them at once).
+  also with all of them at once);
+- ``run did not complete``: the run stopped early (e.g. diverged), so nothing is re-run.
 
 Several labels can apply; all are listed, in the order above. ``atc-sim run`` tries, when no
 single ablation makes a claim hold, every applicable one at once (:data:`COMBINED`): if that
@@ -115,6 +116,8 @@ def label(outcomes: Mapping[str, Mapping[str, Any]], phrases: Sequence[str] = ()
     """The cause label from each ablation's re-judged claim (``{name: {"pass": ...}}``) and
     the visible causes (:func:`visible_causes`, each a premise not met).
     """
+    if any(p.startswith("the run did not complete") for p in phrases):
+        return "run did not complete"
     fixed = {a.category for a in ABLATIONS if (outcomes.get(a.name) or {}).get("pass")}
     if phrases:
         fixed.add("premise")
@@ -145,7 +148,8 @@ def diagnosis(outcomes: Mapping[str, Mapping[str, Any]],
     """
     return {"label": label(outcomes, phrases), "visible": list(phrases),
             "ablations": dict(outcomes),
-            "lines": [f"premise not met: {p}" for p in phrases] + describe(outcomes)}
+            "lines": [p if p.startswith("the run did not complete") else f"premise not met: {p}"
+                      for p in phrases] + describe(outcomes)}
 
 
 def run_ablations(config: SimulationConfig,
@@ -208,8 +212,8 @@ def visible_causes(claim: Mapping[str, Any]) -> list[str]:
 
 def needs_rerun(phrases: Sequence[str]) -> bool:
     """False when a visible cause already explains the failure (horizon, later contact)."""
-    return not any(p.startswith(("the run ends", "a contact begins", "the observer is designed"))
-                   for p in phrases)
+    return not any(p.startswith(("the run ends", "a contact begins", "the observer is designed",
+                                 "the run did not complete")) for p in phrases)
 
 
 def relevant(ablation: Ablation, quantity: str | None) -> bool:
@@ -291,10 +295,12 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
                                   "categories": sorted({a.category for a in applied})}
         return diagnosis(outcomes, phrases)
 
+    stopped = [p for s in summary.get("settling", {}).values() for p in s.get("cause", [])
+               if p.startswith("the run did not complete")][:1]
     for quantity, verdict in summary.get("theorem", {}).items():
         if verdict["pass"] is False:
-            verdict["cause"] = cause(quantity, visible_causes({"segments": verdict["segments"]}),
-                                     _theorem_judge(quantity))
+            phrases = stopped or visible_causes({"segments": verdict["segments"]})
+            verdict["cause"] = cause(quantity, phrases, _theorem_judge(quantity))
     for quantity, claim in summary.get("settling", {}).items():
         if claim["pass"] is False:
             claim["diagnosis"] = cause(quantity, claim.get("cause", []),

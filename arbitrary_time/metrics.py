@@ -170,6 +170,12 @@ def max_or_none(x: np.ndarray) -> float | None:
     return float(np.max(x)) if x.size else None
 
 
+def incomplete_cause(status: str, t_end: float | None) -> str:
+    """The cause of every FAIL of a run that stopped early (``status`` e.g. diverged)."""
+    at = "" if t_end is None else f" at {t_end:.3f} s"
+    return f"the run did not complete ({status}{at}), so no claim can hold"
+
+
 def summarize(result: Any) -> dict[str, Any]:
     """Every measurable error of a run against its band and bound (see :func:`measure`),
     plus the peak torque [N m] (None for an empty run). JSON-ready.
@@ -189,7 +195,8 @@ def summarize(result: Any) -> dict[str, Any]:
             m["mode"] = "exact_start"
             m["premise"] = "assumes an exact estimate from the start"
         if m["pass"] is False:
-            m["cause"] = visible_causes(m)
+            m["cause"] = visible_causes(m) if result.status == "completed" else \
+                [incomplete_cause(result.status, m["t_end_s"])]
         if q in ("e1", "s_ec", "force_error") and "tau_ext_hat" in result and len(t):
             v = theorem_verdict(result, q)
             if v["judged"] or v["pass"] is not None:

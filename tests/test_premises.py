@@ -183,3 +183,22 @@ def test_run_causes_without_re_runs_say_what_they_know():
         assert cause["label"] == "not measured" and not cause["ablations"]
         assert cause["lines"] == ["not measured: run without --no-ablations"]
     assert "diagnosis" not in summary["settling"]["force_error"]
+
+
+def test_a_run_that_stopped_early_says_so_as_every_fails_cause():
+    from arbitrary_time.causes import attach_run_causes
+    from arbitrary_time.config import SimulationConfig
+    from arbitrary_time.metrics import summarize
+
+    r = _synthetic(end=0.5)
+    r = SimulationResult({**{k: r[k] for k in r.keys()}, "tau": np.zeros((r["t"].size, 2))},
+                         r.metadata, status="diverged")
+    summary = summarize(r)
+    attach_run_causes(summary, SimulationConfig(), not_measured="the run did not complete")
+    phrase = "the run did not complete (diverged at 0.499 s), so no claim can hold"
+    failing = [s for s in summary["settling"].values() if s["pass"] is False]
+    assert failing and all(s["cause"] == [phrase] for s in failing)
+    assert all(s["diagnosis"]["label"] == "run did not complete" for s in failing)
+    for v in summary["theorem"].values():
+        assert v["pass"] is False and v["cause"]["label"] == "run did not complete"
+        assert v["cause"]["lines"] == [phrase]
