@@ -11,9 +11,14 @@ changed:
   control period;
 - ``premise``: holds once the estimate is exact (the ``true_torque`` ablation: the
   controller's premise of Lemma 1);
-- ``method``: fails under every ablation tried, its premise included.
+- ``method``: fails under every ablation tried, its premise included (for ``atc-sim run``,
+  also with all of them at once);
+- ``run did not complete``: the run stopped early (e.g. diverged), so nothing is re-run.
 
-Several labels can apply; all are listed, in the order above.
+Several labels can apply; all are listed, in the order above. ``atc-sim run`` tries, when no
+single ablation makes a claim hold, every applicable one at once (:data:`COMBINED`): if that
+holds, the label joins their categories with ``+`` (e.g. ``discretization + premise``: a
+residual that neither change alone brings inside the band).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ MODEL_KEYS = ("mass_scale", "payload_mass", "viscous_friction", "coulomb_frictio
 CATEGORY_ORDER = ("sensor", "model", "discretization", "premise")
 #: run only when the first phase explains nothing (twice the steps of the run)
 SECOND_PHASE = ("half_period",)
+COMBINED = "combined"  # every applicable ablation at once (atc-sim run's third phase)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +93,19 @@ def ablated_configs(config: SimulationConfig, quantity: str | None = None,
             and (phase is None or (a.name in SECOND_PHASE) == (phase == 2))]
 
 
+def combined_config(config: SimulationConfig, quantity: str | None = None
+                    ) -> tuple[list[Ablation], SimulationConfig]:
+    """Every ablation that applies to ``config`` (and to ``quantity``), applied one after the
+    other in :data:`ABLATIONS`' order, and the categories they test.
+    """
+    applied = []
+    for a in ABLATIONS:
+        if a.applies(config) and relevant(a, quantity):
+            applied.append(a)
+            config = a.apply(config)
+    return applied, config
+
+
 def second_phase_needed(outcomes: Mapping[str, Mapping[str, Any]],
                         phrases: Sequence[str]) -> bool:
     """The costly ablations run only for a FAIL that nothing cheaper has explained."""
@@ -97,22 +116,28 @@ def label(outcomes: Mapping[str, Mapping[str, Any]], phrases: Sequence[str] = ()
     """The cause label from each ablation's re-judged claim (``{name: {"pass": ...}}``) and
     the visible causes (:func:`visible_causes`, each a premise not met).
     """
+    if any(p.startswith("the run did not complete") for p in phrases):
+        return "run did not complete"
     fixed = {a.category for a in ABLATIONS if (outcomes.get(a.name) or {}).get("pass")}
     if phrases:
         fixed.add("premise")
     found = [c for c in CATEGORY_ORDER if c in fixed]
     if found:
         return ", ".join(found)
+    together = outcomes.get(COMBINED) or {}
+    if together.get("pass"):
+        return " + ".join(c for c in CATEGORY_ORDER if c in together.get("categories", ()))
     return "method" if outcomes else "not measured"
 
 
 def describe(outcomes: Mapping[str, Mapping[str, Any]]) -> list[str]:
     """One line per ablation: what it changed, its verdict and its numbers."""
-    by_name = {a.name: a for a in ABLATIONS}
+    by_name = {a.name: a.description for a in ABLATIONS}
+    by_name[COMBINED] = "every ablation above at once"
     out = []
     for name, o in outcomes.items():
         verdict = {True: "PASS", False: "FAIL", None: "n/a"}[o.get("pass")]
-        out.append(f"{by_name[name].description}: {verdict} ({o.get('detail', '')})")
+        out.append(f"{by_name[name]}: {verdict} ({o.get('detail', '')})")
     return out
 
 
@@ -123,7 +148,8 @@ def diagnosis(outcomes: Mapping[str, Mapping[str, Any]],
     """
     return {"label": label(outcomes, phrases), "visible": list(phrases),
             "ablations": dict(outcomes),
-            "lines": [f"premise not met: {p}" for p in phrases] + describe(outcomes)}
+            "lines": [p if p.startswith("the run did not complete") else f"premise not met: {p}"
+                      for p in phrases] + describe(outcomes)}
 
 
 def run_ablations(config: SimulationConfig,
@@ -186,8 +212,8 @@ def visible_causes(claim: Mapping[str, Any]) -> list[str]:
 
 def needs_rerun(phrases: Sequence[str]) -> bool:
     """False when a visible cause already explains the failure (horizon, later contact)."""
-    return not any(p.startswith(("the run ends", "a contact begins", "the observer is designed"))
-                   for p in phrases)
+    return not any(p.startswith(("the run ends", "a contact begins", "the observer is designed",
+                                 "the run did not complete")) for p in phrases)
 
 
 def relevant(ablation: Ablation, quantity: str | None) -> bool:
@@ -210,15 +236,31 @@ def _theorem_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
     return judge
 
 
+def _settling_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
+    from .metrics import measure
+
+    def judge(result: Any) -> dict[str, Any]:
+        m = measure(result, quantity)
+        shown = [("never" if x is None else f"{x:.3f} s") for x in (m["measured_s"], m["bound_s"])]
+        return {"pass": m["pass"], "detail": f"{quantity} {shown[0]} against {shown[1]}"}
+    return judge
+
+
 def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
-                      progress: Callable[[str], None] | None = None) -> None:
-    """For each theorem verdict of a run's summary that FAILs, re-run the run once per
-    ablation and store ``summary["theorem"][q]["cause"]`` (:func:`diagnosis`).
+                      progress: Callable[[str], None] | None = None,
+                      not_measured: str | None = None) -> None:
+    """Give every failing claim of a run's summary its cause (:func:`diagnosis`).
+
+    Each theorem verdict that FAILs gets ``summary["theorem"][q]["cause"]``; each settling
+    claim that FAILs (e.g. s_ec counted from t = 0) gets ``summary["settling"][q]["diagnosis"]``
+    beside its visible ``cause`` phrases. A FAIL that no visible cause explains is re-run
+    once per ablation (each ablation's run shared by all claims; all of them at once when
+    none alone makes it hold, :data:`COMBINED`), unless ``not_measured``
+    says why it is not (then it is labelled ``not measured`` with that line).
     """
     from .exceptions import SimulationDiverged
     from .simulation import simulate
 
-    failing = [q for q, v in summary.get("theorem", {}).items() if v["pass"] is False]
     results: dict[str, Any] = {}
 
     def simulate_once(name: str, changed: SimulationConfig, description: str) -> Any:
@@ -231,12 +273,35 @@ def attach_run_causes(summary: dict[str, Any], config: SimulationConfig,
                 results[name] = exc.result
         return results[name]
 
-    for quantity in failing:
-        phrases = visible_causes({"segments": summary["theorem"][quantity]["segments"]})
-        judge = _theorem_judge(quantity)
+    def cause(quantity: str, phrases: Sequence[str],
+              judge: Callable[[Any], dict[str, Any]]) -> dict[str, Any]:
+        if not needs_rerun(phrases):
+            return diagnosis({}, phrases)
+        if not_measured is not None:
+            found = diagnosis({}, phrases)
+            if not phrases:
+                found["lines"] = [f"not measured: {not_measured}"]
+            return found
         outcomes = {a.name: judge(simulate_once(a.name, c, a.description))
                     for a, c in ablated_configs(config, quantity, phase=1)}
         if second_phase_needed(outcomes, phrases):
             outcomes.update({a.name: judge(simulate_once(a.name, c, a.description))
                              for a, c in ablated_configs(config, quantity, phase=2)})
-        summary["theorem"][quantity]["cause"] = diagnosis(outcomes, phrases)
+        applied, together = combined_config(config, quantity)
+        if second_phase_needed(outcomes, phrases) and len(applied) > 1:
+            key = COMBINED + ":" + ",".join(a.name for a in applied)
+            outcomes[COMBINED] = {**judge(simulate_once(key, together,
+                                                        "every ablation above at once")),
+                                  "categories": sorted({a.category for a in applied})}
+        return diagnosis(outcomes, phrases)
+
+    stopped = [p for s in summary.get("settling", {}).values() for p in s.get("cause", [])
+               if p.startswith("the run did not complete")][:1]
+    for quantity, verdict in summary.get("theorem", {}).items():
+        if verdict["pass"] is False:
+            phrases = stopped or visible_causes({"segments": verdict["segments"]})
+            verdict["cause"] = cause(quantity, phrases, _theorem_judge(quantity))
+    for quantity, claim in summary.get("settling", {}).items():
+        if claim["pass"] is False:
+            claim["diagnosis"] = cause(quantity, claim.get("cause", []),
+                                       _settling_judge(quantity))

@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from arbitrary_time.causes import ablated_configs, label, needs_rerun, visible_causes
+from arbitrary_time.causes import (
+    ablated_configs,
+    combined_config,
+    label,
+    needs_rerun,
+    visible_causes,
+)
 from arbitrary_time.functions import settling_time_bound
 from arbitrary_time.paper.experiments import paper_config
 from arbitrary_time.premises import gain_allowance, theorem_verdict
@@ -108,6 +114,11 @@ def test_visible_causes_and_labels():
         "discretization, premise"
     assert label({"implicit_steps": {"pass": False}}) == "method"
     assert label({}) == "not measured"
+    together = {"pass": True, "categories": ["premise", "discretization"]}
+    assert label({"exact_estimate": {"pass": False}, "combined": together}) == \
+        "discretization + premise"  # holds only with both changes at once
+    assert label({"exact_estimate": {"pass": False},
+                  "combined": {**together, "pass": False}}) == "method"
 
 
 def test_ablations_change_one_thing_each():
@@ -119,6 +130,10 @@ def test_ablations_change_one_thing_each():
     assert by_name["exact_estimate"].observer == "true_torque"
     assert "exact_estimate" not in dict((a.name, c) for a, c in ablated_configs(
         base, "force_error"))  # an exact estimate says nothing about the estimate's claim
+    applied, together = combined_config(base, "s_ec")
+    assert [a.name for a in applied] == [a.name for a, _ in ablated_configs(base, "s_ec")]
+    assert (together.sensor, together.plant, together.observer) == ({}, {}, "true_torque")
+    assert together.control_period == base.control_period / 2
 
 
 def test_true_torque_ablation_feeds_the_controller_the_true_torque():
@@ -145,3 +160,45 @@ def test_run_summary_states_the_premise_and_a_visible_cause():
                           "t = 0"]
     theorem = summary["theorem"]["s_ec"]
     assert theorem["pass"] is True and theorem["segments_judged"] == 2
+
+
+def test_run_causes_without_re_runs_say_what_they_know():
+    """`atc-sim run --no-ablations`: a FAIL that a visible cause explains keeps it (label
+    premise), one that none explains is labelled "not measured" with the reason; neither is
+    re-run (the configuration is never simulated).
+    """
+    from arbitrary_time.causes import attach_run_causes
+    from arbitrary_time.config import SimulationConfig
+
+    late = ["a contact begins at 2.000 s, after the bound 0.000 s counted from t = 0"]
+    summary = {"settling": {"s_ec": {"pass": False, "cause": late},
+                            "e1": {"pass": False, "cause": []},
+                            "force_error": {"pass": True}},
+               "theorem": {"s_ec": {"pass": False, "segments": []}}}
+    attach_run_causes(summary, SimulationConfig(), not_measured="run without --no-ablations")
+    s_ec, e1 = summary["settling"]["s_ec"], summary["settling"]["e1"]
+    assert s_ec["diagnosis"]["label"] == "premise"
+    assert s_ec["diagnosis"]["lines"] == [f"premise not met: {late[0]}"]
+    for cause in (e1["diagnosis"], summary["theorem"]["s_ec"]["cause"]):
+        assert cause["label"] == "not measured" and not cause["ablations"]
+        assert cause["lines"] == ["not measured: run without --no-ablations"]
+    assert "diagnosis" not in summary["settling"]["force_error"]
+
+
+def test_a_run_that_stopped_early_says_so_as_every_fails_cause():
+    from arbitrary_time.causes import attach_run_causes
+    from arbitrary_time.config import SimulationConfig
+    from arbitrary_time.metrics import summarize
+
+    r = _synthetic(end=0.5)
+    r = SimulationResult({**{k: r[k] for k in r.keys()}, "tau": np.zeros((r["t"].size, 2))},
+                         r.metadata, status="diverged")
+    summary = summarize(r)
+    attach_run_causes(summary, SimulationConfig(), not_measured="the run did not complete")
+    phrase = "the run did not complete (diverged at 0.499 s), so no claim can hold"
+    failing = [s for s in summary["settling"].values() if s["pass"] is False]
+    assert failing and all(s["cause"] == [phrase] for s in failing)
+    assert all(s["diagnosis"]["label"] == "run did not complete" for s in failing)
+    for v in summary["theorem"].values():
+        assert v["pass"] is False and v["cause"]["label"] == "run did not complete"
+        assert v["cause"]["lines"] == [phrase]
