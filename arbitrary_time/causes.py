@@ -216,9 +216,13 @@ def needs_rerun(phrases: Sequence[str]) -> bool:
                                  "the run did not complete")) for p in phrases)
 
 
+OBSERVER_QUANTITIES = frozenset({"force_error", "e_vir"})
+"""Claims on the observer itself: an exact estimate (the premise ablation) says nothing of them."""
+
+
 def relevant(ablation: Ablation, quantity: str | None) -> bool:
     """An exact estimate says nothing about a claim on the estimate itself."""
-    return not (ablation.category == "premise" and quantity == "force_error")
+    return not (ablation.category == "premise" and quantity in OBSERVER_QUANTITIES)
 
 
 def _theorem_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
@@ -240,6 +244,9 @@ def _settling_judge(quantity: str) -> Callable[[Any], dict[str, Any]]:
     from .metrics import measure
 
     def judge(result: Any) -> dict[str, Any]:
+        arrays = ("tau_ext_hat", "tau_ext") if quantity == "force_error" else (quantity,)
+        if not all(name in result for name in arrays):  # the ablated run's blocks lack it
+            return {"pass": None, "detail": f"{quantity} not recorded by this run"}
         m = measure(result, quantity)
         shown = [("never" if x is None else f"{x:.3f} s") for x in (m["measured_s"], m["bound_s"])]
         return {"pass": m["pass"], "detail": f"{quantity} {shown[0]} against {shown[1]}"}

@@ -202,3 +202,20 @@ def test_a_run_that_stopped_early_says_so_as_every_fails_cause():
     for v in summary["theorem"].values():
         assert v["pass"] is False and v["cause"]["label"] == "run did not complete"
         assert v["cause"]["lines"] == [phrase]
+
+
+def test_the_exact_estimate_ablation_is_not_asked_about_the_observer_itself():
+    """A sensor run whose e_vir claim FAILs was re-judged on the true_torque run, which
+    records no e_vir: an internal KeyError. Claims on the observer skip that ablation, and a
+    judge given a run without the quantity says so instead of raising.
+    """
+    from arbitrary_time.causes import ABLATIONS, _settling_judge, relevant
+
+    exact = next(a for a in ABLATIONS if a.category == "premise")
+    assert not relevant(exact, "e_vir") and not relevant(exact, "force_error")
+    assert relevant(exact, "s_ec") and relevant(exact, "e1")
+    run = simulate(paper_config(duration=0.01).replace(observer="true_torque",
+                                                       observer_params={}))
+    assert "e_vir" not in run
+    verdict = _settling_judge("e_vir")(run)
+    assert verdict["pass"] is None and "not recorded" in verdict["detail"]
