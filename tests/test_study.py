@@ -13,7 +13,15 @@ from arbitrary_time.cli import main
 from arbitrary_time.exceptions import EXIT_CLAIMS_FAILED, EXIT_OK, ConfigError, OutputError
 from arbitrary_time.simulation import simulate
 from arbitrary_time.study import run_study
-from arbitrary_time.study.grid import AXES, base_config, cell_config, cells, settings
+from arbitrary_time.study.grid import (
+    AXES,
+    Cell,
+    base_config,
+    cell_config,
+    cells,
+    default_axes,
+    settings,
+)
 from arbitrary_time.study.measure import E1_TARGET, cell_metrics
 
 
@@ -22,7 +30,7 @@ def test_grid_settings_vary_one_knob_at_a_time_plus_pairs():
     assert quick[0] == ()
     assert len(quick) == len(set(quick))
     singles = [s for s in quick if len(s) == 1]
-    assert {s[0][0] for s in singles} == set(AXES)
+    assert {s[0][0] for s in singles} == set(default_axes(True))
     pairs = [s for s in quick if len(s) == 2]
     assert pairs and all({a for a, _ in s} == {"control_period", "mass_error"} for s in pairs)
     full = cells(False)
@@ -122,6 +130,17 @@ def test_report_claims_regenerate_from_the_csv(tmp_path):
     rows = from_csv(out.csv.read_text())
     assert claim_lines(rows) == _claims_in(out.report.read_text())
     assert all(r["horizon_limited"] for r in rows)  # 0.5 s < 3 × 3 s
+    # the raw ṗ difference on a differenced 16-bit encoder: refused before the first step
+    # by the simulator's sampling check, a FAIL of the study, not the end of it
+    by = {(r["variant"], tuple(r["setting"].items())): r for r in rows}
+    refused = by[("AT / backward_difference", (("encoder", 2 ** 16),))]
+    assert refused["status"] == "refused" and not refused["holds"]
+    assert by[("AT / levant", (("encoder", 2 ** 16),))]["status"] == "completed"
+    assert [r["status"] for r in rows].count("refused") == 1
+    assert "refused before the first step" in out.report.read_text()
+    cell = next(c for c in json.loads(out.json.read_text())["cells"]
+                if c["status"] == "refused")
+    assert "levant_filtering" in cell["refusal"]  # the simulator's message names the fix
     assert "horizon-limited" in out.report.read_text()
     docs = Path(__file__).resolve().parent.parent / "docs" / "study"
     rows = from_csv((docs / "study.csv").read_text())
@@ -149,3 +168,79 @@ def test_study_has_the_matched_momentum_observer_and_a_differenced_encoder():
     assert config.observer == "momentum" and config.observer_params["gain"] == gain
     assert config.sensor["velocity"] == "difference"
     assert AXES["encoder"].apply(base, 0) == base
+
+
+def test_categorical_axes_run_in_the_full_grid_and_quick_only_when_named():
+    """preset, velocity and engine: every value in the full grid, none in the default quick
+    grid (it stays the grid of docs/study), their quick values when --axes names them.
+    """
+    named = ("preset", "velocity", "engine")
+    assert all(AXES[a].categorical for a in named)
+    assert not any(AXES[a].categorical for a in default_axes(True))
+    assert set(default_axes(False)) == set(AXES) and not set(named) & set(default_axes(True))
+    full = {dict(s).get(a) for s in settings(False) for a in named} - {None}
+    assert full == {"drive_1khz", "drive_500hz", "difference", "lowpass", "levant", "kalman",
+                    "mujoco"}
+    assert settings(True, named) == [(), (("preset", "drive_1khz"),),
+                                     (("velocity", "levant"),), (("engine", "mujoco"),)]
+    assert Cell((("preset", "drive_1khz"),), "AT / levant", "arbitrary_time").name == \
+        "AT-levant__arbitrary_time__preset=drive_1khz"
+
+
+def test_categorical_axes_reach_the_preset_the_velocity_chain_and_the_engine():
+    base = base_config("twolink", 1.0)
+    cfg = cell_config(Cell((("preset", "drive_1khz"),), "AT / levant", "arbitrary_time"), base)
+    assert (cfg.control_period, cfg.plant_step) == (1e-3, 1e-4)
+    assert cfg.sensor["encoder_counts"] == 2 ** 20 and cfg.sensor["velocity"] == "difference"
+    assert cfg.observer_params["rate_source"] == "levant"  # the variant's own ṗ source
+    assert cfg.observer_params["phi_step"] == "exact"  # the preset's discretization
+    cfg = cell_config(Cell((("preset", "drive_500hz"),), "momentum", "computed_torque"), base)
+    assert cfg.control_period == 2e-3 and cfg.observer_params == {}
+    for chain in ("difference", "lowpass", "levant", "kalman"):
+        cfg = cell_config(Cell((("velocity", chain),), "AT / levant", "arbitrary_time"), base)
+        assert cfg.sensor["velocity"] == chain and cfg.sensor["encoder_counts"] == 2 ** 20
+        assert cfg.control_period == 1e-4
+    cfg = cell_config(Cell((("engine", "mujoco"),), "AT / levant", "arbitrary_time"), base)
+    assert cfg.plant["engine"] == "mujoco"
+    nominal = cell_config(Cell((), "AT / levant", "arbitrary_time"), base)
+    for name in ("preset", "velocity", "engine"):
+        assert AXES[name].apply(nominal, AXES[name].nominal) == nominal
+
+
+def test_named_axes_study_writes_names_into_the_csv_and_regenerates_its_claims(tmp_path):
+    """A study of the preset and engine axes: the cells ran with them (the drive's 1 kHz loop
+    records a sample per millisecond, the MuJoCo cell reports its engine), the CSV keeps the
+    names and the report's sentences regenerate from it.
+    """
+    pytest.importorskip("mujoco")
+    from arbitrary_time.study.outputs import claim_lines, from_csv
+
+    out = run_study(tmp_path / "s", quick=True, axes=("preset", "engine"), duration=0.3,
+                    workers=1)
+    assert out.total == 12  # (nominal, drive_1khz, mujoco) x 4 observers
+    rows = from_csv(out.csv.read_text())
+    assert {tuple(r["setting"].items()) for r in rows} == {
+        (), (("preset", "drive_1khz"),), (("engine", "mujoco"),)}
+    assert claim_lines(rows) == _claims_in(out.report.read_text())
+    text = out.report.read_text()
+    assert "drive preset" in text and "MuJoCo" in text and "| observer | drive_1khz" not in text
+    assert "| observer | ideal | drive_1khz |" in text
+    assert "| observer | pinocchio | mujoco |" in text
+
+
+def test_engine_axis_without_mujoco(monkeypatch):
+    """Named without MuJoCo: refused before any run (exit 3, the install command); in the
+    default full grid: left out and recorded as skipped.
+    """
+    import arbitrary_time.mujoco_plant as mujoco_plant
+    from arbitrary_time.study import _runnable_axes
+
+    def missing():
+        raise ConfigError("engine = 'mujoco' needs MuJoCo; install it with: pip", "plant")
+
+    monkeypatch.setattr(mujoco_plant, "import_mujoco", missing)
+    with pytest.raises(ConfigError, match="install"):
+        _runnable_axes(True, ("engine",))
+    names, skipped = _runnable_axes(False, None)
+    assert "engine" not in names and "preset" in names and "install" in skipped["engine"]
+    assert _runnable_axes(True, None) == (default_axes(True), {})

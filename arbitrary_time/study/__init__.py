@@ -1,7 +1,8 @@
 """``atc-sim study``: does the method hold on my arm when model, sensors and rate are real?
 
 A grid of real-world errors (:mod:`.grid`: mass error, payload, friction, noise, encoder,
-delay, control period) is run for every observer variant (the paper's observer with each ṗ
+delay, control period; and by name: the drive preset, the velocity chain, the plant engine)
+is run for every observer variant (the paper's observer with each ṗ
 source, the classical momentum observer) and controller (the paper's, computed torque); each
 cell is measured (:mod:`.measure`) and the study writes ``study.csv``, ``study.json``,
 heat maps and a plain-words ``report.md`` (:mod:`.outputs`). The folder is one unit, like
@@ -20,12 +21,21 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from ..config import SimulationConfig
 from ..files import output_lock, staged_directory
 from ..paper.experiments import Job, run_jobs
 from ..sweep.executors import default_workers
-from .grid import AXES, CONTROLLERS, PAIRS, cell_config, cells, matched_momentum_gain
+from .grid import (
+    AXES,
+    CONTROLLERS,
+    PAIRS,
+    cell_config,
+    cells,
+    default_axes,
+    matched_momentum_gain,
+)
 from .grid import base_config as nominal
-from .measure import cell_metrics
+from .measure import cell_metrics, refused_metrics
 
 Progress = Callable[[str, float], None]
 HORIZON_FACTOR = 3.0  # a verdict needs a horizon of this many times the longest bound
@@ -61,16 +71,20 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
         out_dir: output folder (created).
         robot: a registered robot or a URDF path (the paper's arm by default).
         lock: joints to freeze (None: the robot's own default).
-        quick: the small grid (for CI: 3 observers, 1 controller, 2 values per axis).
+        quick: the small grid (for CI: 4 observers, 1 controller, 2 values per axis).
         duration: simulated time per cell [s] (default 9 s, three times the e1 bound;
             a shorter one marks the cells horizon-limited).
-        axes: only these axes (default all, see :data:`grid.AXES`).
+        axes: only these axes (default :func:`grid.default_axes`: every axis of
+            :data:`grid.AXES` in the full grid, the numeric ones in the quick grid; the
+            ``engine`` axis is left out of the default when MuJoCo is not installed, and
+            recorded as skipped).
         workers: worker processes (default: every core).
         progress: ``progress(label, fraction)`` while the runs go.
         command: the command line, recorded in the outputs.
 
     Raises:
-        ConfigError: an unknown axis.
+        ConfigError: an unknown axis; ``engine`` named without MuJoCo installed (exit 3,
+            with the install command).
         OutputLocked: another study is writing ``out_dir``.
         OutputError: ``out_dir`` holds files that are not a study's.
     """
@@ -81,11 +95,12 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
 
         raise ConfigError(f"unknown study axis {unknown}; choose from {', '.join(AXES)}",
                           "study --axes")
+    axes, skipped = _runnable_axes(quick, axes)
     _check_robot(robot, lock, duration or (QUICK_DURATION if quick else FULL_DURATION))
     out_dir = Path(out_dir)
     with output_lock(out_dir), staged_directory(out_dir, study_files()) as stage:
-        written, rows = _run_into(stage, robot, lock, quick, duration, axes, workers,
-                                  progress, command, start)
+        written, rows = _run_into(stage, robot, lock, quick, duration, axes, skipped,
+                                  workers, progress, command, start)
     if progress is not None:
         progress("report", 1.0)
     failed = sum(not r["holds"] for r in rows)
@@ -93,6 +108,49 @@ def run_study(out_dir: Path, *, robot: str = "twolink", lock: tuple[str, ...] | 
                         out_dir / written["report"].name,
                         {k: out_dir / v.name for k, v in written["figures"].items()},
                         failed, len(rows))
+
+
+def _runnable_axes(quick: bool, axes: tuple[str, ...] | None
+                   ) -> tuple[tuple[str, ...], dict[str, str]]:
+    """The axes to run and the default ones left out, with why (``engine`` without MuJoCo).
+
+    Raises:
+        ConfigError: ``engine`` named explicitly and MuJoCo is not installed.
+    """
+    from ..exceptions import ConfigError
+    from ..mujoco_plant import import_mujoco
+
+    names = tuple(axes) if axes else default_axes(quick)
+    if "engine" not in names:
+        return names, {}
+    try:
+        import_mujoco()
+    except ConfigError as exc:
+        if axes:
+            raise
+        return tuple(a for a in names if a != "engine"), {"engine": str(exc)}
+    return names, {}
+
+
+def _refusal(config: SimulationConfig) -> str:
+    """The simulator's message when it refuses ``config`` before the first step ('' when it
+    runs). Only the cells the sampling check can refuse are probed (the paper's observer
+    with the raw ṗ difference on a velocity from the encoder, ``sampling_check``): their
+    simulator is built, and stepped twice when it is not refused.
+    """
+    from ..exceptions import ConfigError
+    from ..sampling_check import RAW_RATE_SOURCES
+    from ..simulation import simulate
+
+    rate = config.observer_params.get("rate_source", "backward_difference")
+    if config.observer != "arbitrary_time" or rate not in RAW_RATE_SOURCES \
+            or config.sensor_params.velocity == "measured":
+        return ""
+    try:
+        simulate(config.replace(duration=2 * config.control_period, record_every=1))
+    except ConfigError as exc:
+        return str(exc)
+    return ""
 
 
 def _check_robot(robot: str, lock: tuple[str, ...] | None, horizon: float) -> None:
@@ -113,7 +171,8 @@ def study_files() -> frozenset[str]:
 
 
 def _run_into(folder: Path, robot: str, lock: tuple[str, ...] | None, quick: bool,
-              duration: float | None, axes: tuple[str, ...] | None, workers: int | None,
+              duration: float | None, axes: tuple[str, ...], skipped: dict[str, str],
+              workers: int | None,
               progress: Progress | None, command: str,
               start: float) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Run the grid and write its outputs into ``folder``; returns (paths, rows)."""
@@ -125,18 +184,21 @@ def _run_into(folder: Path, robot: str, lock: tuple[str, ...] | None, quick: boo
         base = base.replace(lock=tuple(lock))
     grid = cells(quick, axes)
     gain = matched_momentum_gain(base)
-    jobs = [Job(c.name, cell_config(c, base, gain), ("t", "e1", "tau", "tau_ext",
-                                                      "tau_ext_hat", "alpha_o", "s_ec"))
-            for c in grid]
+    configs = {c.name: cell_config(c, base, gain) for c in grid}
+    refused = {name: why for name, cfg in configs.items() if (why := _refusal(cfg))}
+    jobs = [Job(c.name, configs[c.name], ("t", "e1", "tau", "tau_ext", "tau_ext_hat",
+                                          "alpha_o", "s_ec"))
+            for c in grid if c.name not in refused]
     workers = workers or default_workers()
     outputs = run_jobs(jobs, workers=workers, progress=progress, done_weight=0.95)
     rows: list[dict[str, Any]] = []
     for c in grid:
-        out = outputs[c.name]
+        measured = refused_metrics(horizon, refused[c.name], HORIZON_FACTOR) \
+            if c.name in refused else cell_metrics(outputs[c.name].result(), HORIZON_FACTOR)
         rows.append({"cell": c.name, "variant": c.variant, "controller": c.controller,
-                     "setting": dict(c.setting),
-                     **cell_metrics(out.result(), HORIZON_FACTOR)})
-    meta = {"robot": robot, "quick": quick, "duration_s": horizon, "axes": list(axes or AXES),
+                     "setting": dict(c.setting), **measured})
+    meta = {"robot": robot, "quick": quick, "duration_s": horizon, "axes": list(axes),
+            **({"skipped_axes": skipped} if skipped else {}),
             "cells": len(rows), "workers": workers, "command": command,
             "matched_momentum_gain": gain, "horizon_factor": HORIZON_FACTOR,
             "wall_time_s": round(time.perf_counter() - start, 1),

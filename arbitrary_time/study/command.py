@@ -18,19 +18,24 @@ def add_parser(sub, formatter, add_robot_args) -> None:
     from .grid import AXES
 
     p = sub.add_parser("study", formatter_class=formatter,
-                       help="robustness study: model error, sensors, delay, control rate",
+                       help="robustness study: model error, sensors, delay, control rate, "
+                            "drive presets, velocity chains, plant engine",
                        description="Run a grid of real-world errors (plant mass error, "
-                                   "payload, friction, noise, encoder, delay, control period) "
+                                   "payload, friction, noise, encoder, delay, control period; "
+                                   "by name: drive preset, velocity chain, plant engine) "
                                    "for every observer and ṗ source and two controllers; "
                                    "write study.csv, study.json, heat maps and report.md.")
     add_robot_args(p)
     p.add_argument("--out", default=DEFAULT_DIR, metavar="DIR", help="output folder")
     p.add_argument("--quick", action="store_true",
-                   help="small grid for CI (3 observers, 1 controller, 2 values per axis)")
+                   help="small grid for CI (4 observers, 1 controller, 2 values per axis; "
+                        "the numeric axes only unless --axes names preset, velocity or "
+                        "engine)")
     p.add_argument("--duration", type=float, default=None,
-                   help="simulated time per cell [s] (default 4 quick, 6 full)")
+                   help="simulated time per cell [s] (default 9: three times the e1 bound)")
     p.add_argument("--axes", nargs="+", choices=tuple(AXES), metavar="AXIS",
-                   help=f"only these axes ({', '.join(AXES)})")
+                   help=f"only these axes ({', '.join(AXES)}; default: all in the full "
+                        "grid, all but preset, velocity, engine with --quick)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: every core)")
     p.add_argument("--check", action="store_true",

@@ -2,13 +2,16 @@
 
 Each axis moves one knob away from the nominal paper setting (the others stay nominal); a
 *pair* varies two axes together. Every cell runs for every (observer variant, controller).
+Numeric axes take numbers; the *categorical* axes (``preset``, ``velocity``, ``engine``) take
+names. The quick grid runs the numeric axes only unless ``--axes`` names a categorical one
+(then its quick values), so ``--quick`` stays the few-minute grid of docs/study.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable
+from typing import Any, Callable, Union
 
 import numpy as np
 
@@ -16,6 +19,13 @@ from ..config import SimulationConfig
 from ..paper.experiments import paper_config
 
 PLANT_STEP = 1e-4  # [s], the plant's step under every control period
+DRIVE_ENCODER = 1 << 20  # counts/rev under the velocity axis: the drive presets' encoder
+Knob = Union[float, str]  # a value of an axis: a number, or a name on a categorical axis
+
+
+def knob_text(value: Knob) -> str:
+    """A knob value as the cell names, the CSV and the report print it (%g for numbers)."""
+    return value if isinstance(value, str) else f"{value:g}"
 
 
 def _plant(config: SimulationConfig, **changes: Any) -> SimulationConfig:
@@ -35,17 +45,48 @@ def _encoder(config: SimulationConfig, counts: float) -> SimulationConfig:
     return _sensor(config, encoder_counts=int(counts), velocity="difference")
 
 
+def _velocity_chain(config: SimulationConfig, chain: Knob) -> SimulationConfig:
+    """The velocity chain (``velocity_chain``: difference, lowpass, levant, kalman, with the
+    sensor's default filter parameters) on the drive presets' 20-bit encoder; ``exact``: the
+    true q and q̇.
+    """
+    if chain == "exact":
+        return config
+    return _sensor(config, encoder_counts=DRIVE_ENCODER, velocity=str(chain))
+
+
+def _preset(config: SimulationConfig, name: Knob) -> SimulationConfig:
+    """A drive preset (``drive_presets``): its control period, sensing and discretization;
+    the cell's observer variant keeps its own ṗ source (explicit keys win over the preset's).
+    """
+    return config if name == "ideal" else _sensor(config, preset=str(name))
+
+
+def _engine(config: SimulationConfig, engine: Knob) -> SimulationConfig:
+    """The plant's physics engine (``[plant] engine``); the blocks keep the Pinocchio model."""
+    return config if engine == "pinocchio" else _plant(config, engine=str(engine))
+
+
 @dataclasses.dataclass(frozen=True)
 class Axis:
-    """One knob: its name, label, unit, the values of the full and the quick grid."""
+    """One knob: its name, label, unit, the values of the full and the quick grid.
+
+    ``in_quick``: the quick grid runs it by default (False: only when ``--axes`` names it).
+    """
 
     name: str
     label: str
-    full: tuple[float, ...]
-    quick: tuple[float, ...]
-    nominal: float
-    apply: Callable[[SimulationConfig, float], SimulationConfig]
+    full: tuple[Any, ...]
+    quick: tuple[Any, ...]
+    nominal: Any
+    apply: Callable[[SimulationConfig, Any], SimulationConfig]
     log: bool = False
+    in_quick: bool = True
+
+    @property
+    def categorical(self) -> bool:
+        """True when the values are names (a preset, a chain, an engine), not numbers."""
+        return isinstance(self.nominal, str)
 
 
 AXES: dict[str, Axis] = {a.name: a for a in (
@@ -66,6 +107,15 @@ AXES: dict[str, Axis] = {a.name: a for a in (
     Axis("control_period", "control period h [s] (plant step 1e-4 s)",
          (1e-4, 2e-4, 5e-4, 1e-3, 2e-3), (1e-4, 1e-3), 1e-4,
          lambda c, v: c.replace(control_period=float(v), plant_step=PLANT_STEP), log=True),
+    Axis("preset", "drive preset (rate, 20-bit encoder, differenced q̇, discretization)",
+         ("ideal", "drive_1khz", "drive_500hz"), ("ideal", "drive_1khz"), "ideal", _preset,
+         in_quick=False),
+    Axis("velocity", "velocity chain on a 20-bit encoder (exact = true q, q̇)",
+         ("exact", "difference", "lowpass", "levant", "kalman"), ("exact", "levant"), "exact",
+         _velocity_chain, in_quick=False),
+    Axis("engine", "plant engine (the blocks keep the Pinocchio model)",
+         ("pinocchio", "mujoco"), ("pinocchio", "mujoco"), "pinocchio", _engine,
+         in_quick=False),
 )}
 
 #: axis pairs drawn as 2-D heat maps (full grid; the quick grid draws the first)
@@ -130,14 +180,14 @@ class Cell:
         variant: the observer variant's label; controller: the controller's name.
     """
 
-    setting: tuple[tuple[str, float], ...]
+    setting: tuple[tuple[str, Knob], ...]
     variant: str
     controller: str
 
     @property
     def name(self) -> str:
         """A unique, file-safe key of the cell."""
-        knobs = "_".join(f"{a}={v:g}" for a, v in self.setting) or "nominal"
+        knobs = "_".join(f"{a}={knob_text(v)}" for a, v in self.setting) or "nominal"
         obs = self.variant.replace(" / ", "-").replace(" ", "").replace("(", "").replace(")", "")
         return f"{obs}__{self.controller}__{knobs}"
 
@@ -151,11 +201,18 @@ def base_config(robot: str, duration: float) -> SimulationConfig:
     return SimulationConfig(robot=robot, duration=duration)
 
 
+def default_axes(quick: bool) -> tuple[str, ...]:
+    """The axes a study runs when ``--axes`` is not given: all of them in the full grid, the
+    numeric ones (``in_quick``) in the quick grid.
+    """
+    return tuple(a.name for a in AXES.values() if a.in_quick or not quick)
+
+
 def settings(quick: bool, axes: tuple[str, ...] | None = None
-             ) -> list[tuple[tuple[str, float], ...]]:
+             ) -> list[tuple[tuple[str, Knob], ...]]:
     """Every distinct knob setting of the grid (nominal values dropped, duplicates merged)."""
-    names = tuple(axes) if axes else tuple(AXES)
-    out: list[tuple[tuple[str, float], ...]] = [()]
+    names = tuple(axes) if axes else default_axes(quick)
+    out: list[tuple[tuple[str, Knob], ...]] = [()]
     for name in names:
         ax = AXES[name]
         for v in (ax.quick if quick else ax.full):
@@ -169,7 +226,7 @@ def settings(quick: bool, axes: tuple[str, ...] | None = None
     return list(dict.fromkeys(out))
 
 
-def _setting(values: dict[str, float]) -> tuple[tuple[str, float], ...]:
+def _setting(values: dict[str, Knob]) -> tuple[tuple[str, Knob], ...]:
     return tuple(sorted((k, v) for k, v in values.items() if v != AXES[k].nominal))
 
 

@@ -4,7 +4,10 @@ Per cell: e1 settling time against the paper's bound T_ec1 + T_ec2 (the same tar
 computed-torque baseline, which has no bound of its own), the RMS of the true force-estimate
 error ‖τ̂_ext − τ_ext‖ after T_o2 (contact-switch windows left out, as in the paper's force
 claims), the peak torque and whether the run diverged. A cell *holds* when the run completes,
-e1 settles within the target and the force RMS stays below the force band (1e-2 N m).
+e1 settles within the target and the force RMS stays below the force band (1e-2 N m). A cell
+whose run the simulator refuses before its first step (the sampling check of
+:mod:`arbitrary_time.sampling_check`: the sensor's noise beyond what the explicit Φ2 step
+takes) is a FAIL with status ``refused``.
 """
 
 from __future__ import annotations
@@ -61,3 +64,15 @@ def cell_metrics(result: SimulationResult, horizon_factor: float = 3.0) -> dict[
         if isinstance(v, float) and not math.isfinite(v):
             out[k] = None
     return out
+
+
+def refused_metrics(duration: float, reason: str, horizon_factor: float = 3.0
+                    ) -> dict[str, Any]:
+    """The numbers of a cell refused before its first step (status ``refused``, no run):
+    nothing measured, nothing held; ``reason`` is the simulator's message.
+    """
+    return {"status": "refused", "diverged": False, "ended_at_s": 0.0, "e1_settling_s": None,
+            "e1_target_s": E1_TARGET, "e1_ok": False, "force_rms": None, "force_ok": False,
+            "peak_torque": None, "alpha_max": None, "oracle": False,
+            "horizon_limited": bool(duration < horizon_factor * E1_TARGET), "holds": False,
+            "refusal": reason}

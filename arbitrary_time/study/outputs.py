@@ -21,7 +21,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 
 from ..exceptions import ResultIOError  # noqa: E402
 from ..files import atomic_write  # noqa: E402
-from .grid import AXES, PAIRS, VARIANTS  # noqa: E402
+from .grid import AXES, PAIRS, VARIANTS, knob_text  # noqa: E402
 from .measure import E1_TARGET, FORCE_RMS_BAND  # noqa: E402
 
 COLUMNS = ("cell", "variant", "controller", "setting", "status", "diverged", "ended_at_s",
@@ -61,7 +61,9 @@ def _write(path: Path, text: str) -> None:
 
 
 def to_csv(rows: Iterable[Mapping[str, Any]]) -> str:
-    """One line per cell; ``setting`` as ``axis=value;...`` ('' for nominal)."""
+    """One line per cell; ``setting`` as ``axis=value;...`` ('' for nominal; a categorical
+    axis' value by its name).
+    """
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMNS)
@@ -70,7 +72,7 @@ def to_csv(rows: Iterable[Mapping[str, Any]]) -> str:
         for c in COLUMNS:
             v = r[c]
             if c == "setting":
-                v = ";".join(f"{k}={x:g}" for k, x in v.items())
+                v = ";".join(f"{k}={knob_text(x)}" for k, x in v.items())
             cells.append("" if v is None else v)
         writer.writerow(cells)
     return buf.getvalue()
@@ -80,7 +82,9 @@ def from_csv(text: str) -> list[dict[str, Any]]:
     """The rows of :func:`to_csv` read back (numbers, booleans, None and the setting dict):
     enough to regenerate the report's sentences (:func:`claim_lines`) from the table alone.
     """
-    def knob(axis: str, text: str) -> float:  # the grid's own value (the CSV prints %g)
+    def knob(axis: str, text: str) -> float | str:  # the grid's value (the CSV prints %g)
+        if AXES[axis].categorical:
+            return text
         x = float(text)
         near = [v for v in AXES[axis].full if math.isclose(v, x, rel_tol=1e-5)]
         return near[0] if near else x
@@ -102,7 +106,7 @@ def from_csv(text: str) -> list[dict[str, Any]]:
 
 
 # --- selection ---------------------------------------------------------------------------------
-def _row(rows, variant: str, ctrl: str, setting: Mapping[str, float]) -> Mapping[str, Any] | None:
+def _row(rows, variant: str, ctrl: str, setting: Mapping[str, Any]) -> Mapping[str, Any] | None:
     want = {k: v for k, v in setting.items() if v != AXES[k].nominal}
     for r in rows:
         if r["variant"] == variant and r["controller"] == ctrl and r["setting"] == want:
@@ -115,7 +119,7 @@ def _variants(rows, ctrl: str) -> list[str]:
     return [v.label for v in VARIANTS if v.label in present]
 
 
-def _axis_values(rows, axis: str) -> list[float]:
+def _axis_values(rows, axis: str) -> list[Any]:
     """The axis' values present in the rows (nominal included), in grid order."""
     ax = AXES[axis]
     seen = {ax.nominal} | {r["setting"][axis] for r in rows
@@ -123,8 +127,8 @@ def _axis_values(rows, axis: str) -> list[float]:
     return [v for v in ax.full if v in seen]
 
 
-def _fmt(v: float) -> str:
-    return f"{v:g}"
+def _fmt(v: float | str) -> str:
+    return knob_text(v)
 
 
 # --- figures -----------------------------------------------------------------------------------
@@ -141,7 +145,9 @@ def _heat(ax, grid_rows: list[list[Mapping[str, Any] | None]], xlabels, ylabels,
         for j, r in enumerate(line):
             if r is None:
                 continue
-            if r["diverged"]:
+            if r["status"] == "refused":
+                text = "refused"
+            elif r["diverged"]:
                 text = f"div\n{r['ended_at_s']:.2g} s"
             elif r["e1_settling_s"] is None:
                 text = "e1 —"
@@ -179,7 +185,7 @@ def axes_figure(rows, ctrl: str, path: Path) -> Path:
         fig.colorbar(im, ax=grid, shrink=0.8, label="force-estimate RMS error after T_o2 [N m]")
     fig.suptitle(f"Robustness study, controller {ctrl}: ✓ = e1 settles within "
                  f"{E1_TARGET:g} s and force RMS < {FORCE_RMS_BAND:g} N m; text = e1 settling "
-                 f"time; dark = diverged", fontsize=9)
+                 f"time; dark = diverged or refused", fontsize=9)
     return _save(fig, path)
 
 
@@ -223,6 +229,8 @@ def _save(fig, path: Path) -> Path:
 def _verdict(r: Mapping[str, Any] | None) -> str:
     if r is None:
         return ""
+    if r["status"] == "refused":
+        return "✗ refused before the first step"
     if r["diverged"]:
         return f"✗ diverged at {r['ended_at_s']:.2f} s"
     e1 = "e1 not settled" if r["e1_settling_s"] is None else f"e1 {r['e1_settling_s']:.2f} s"
@@ -232,6 +240,9 @@ def _verdict(r: Mapping[str, Any] | None) -> str:
 
 
 def _why(r: Mapping[str, Any]) -> str:
+    if r["status"] == "refused":
+        return ("the run is refused before the first step (the sensor's noise is beyond what "
+                "the observer's explicit Φ2 step takes)")
     if r["diverged"]:
         return f"diverges at {r['ended_at_s']:.2f} s"
     parts = []
@@ -289,7 +300,7 @@ def report(rows, meta: Mapping[str, Any], figures: Mapping[str, Path]) -> str:
              f"is a torque the model does not know, so the observer reports it as external "
              f"force, which counts as an estimation error here. The encoder axis quantizes q "
              f"and differences it for q̇ (sensor velocity = difference), as a drive without "
-             f"a tachometer does.{matched}", ""]
+             f"a tachometer does.{_named_axes(rows)}{matched}", ""]
     lines += claim_lines(rows)
     ctrls = sorted({r["controller"] for r in rows})
     axes = [a for a in AXES if len(_axis_values(rows, a)) > 1]
@@ -317,6 +328,28 @@ def report(rows, meta: Mapping[str, Any], figures: Mapping[str, Path]) -> str:
     lines += ["The oracle source reads the true external torque: it is an ablation that shows "
               "what a perfect differentiator would give, never an option for a real arm.", ""]
     return "\n".join(lines)
+
+
+def _named_axes(rows) -> str:
+    """What the categorical axes present in the rows change (nothing when none is)."""
+    from ..sensors import SensorParams
+
+    present = {a for r in rows for a in r["setting"]}
+    sensor = SensorParams.from_mapping({})
+    text = {
+        "preset": " The preset axis runs a drive preset (`[sensor] preset`: its control "
+                  "period, 20-bit encoder, differenced velocity, torque quantum and the "
+                  "discretization options of the observer and controller); each observer "
+                  "variant keeps its own ṗ source.",
+        "velocity": " The velocity axis quantizes q with a 20-bit encoder and estimates q̇ "
+                    "with that chain at the control rate (the sensor's default filter "
+                    f"parameters: low-pass {sensor.velocity_cutoff:g} Hz, Levant L = "
+                    f"{sensor.levant_bound:g} rad/s³, Kalman σa = {sensor.kalman_accel:g} "
+                    "rad/s²); `exact` is the true q, q̇.",
+        "engine": " The engine axis steps the plant in MuJoCo (compiled from the same URDF) "
+                  "instead of Pinocchio's ABA; the blocks keep the Pinocchio model.",
+    }
+    return "".join(v for k, v in text.items() if k in present)
 
 
 def claim_lines(rows) -> list[str]:
@@ -353,7 +386,7 @@ def _recommendations(rows) -> list[str]:
     ctrl = "arbitrary_time"
     lines = ["## Choosing an observer, a ṗ source and a control rate", ""]
     real = [v for v in _variants(rows, ctrl) if "oracle" not in v]
-    for axis in ("noise_dq", "noise_q", "encoder", "delay"):
+    for axis in ("noise_dq", "noise_q", "encoder", "delay", "velocity", "preset", "engine"):
         values = _axis_values(rows, axis)
         if len(values) < 2:
             continue
