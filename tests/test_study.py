@@ -122,7 +122,7 @@ def _claims_in(report: str) -> list[str]:
 
 def test_report_claims_regenerate_from_the_csv(tmp_path):
     """The report's sentences read only the table: regenerated from study.csv they match,
-    for a fresh study and for the committed one in docs/study.
+    for a fresh study and for the committed ones in docs/study and docs/study_axes.
     """
     from arbitrary_time.study.outputs import claim_lines, from_csv
 
@@ -142,9 +142,10 @@ def test_report_claims_regenerate_from_the_csv(tmp_path):
                 if c["status"] == "refused")
     assert "levant_filtering" in cell["refusal"]  # the simulator's message names the fix
     assert "horizon-limited" in out.report.read_text()
-    docs = Path(__file__).resolve().parent.parent / "docs" / "study"
-    rows = from_csv((docs / "study.csv").read_text())
-    assert claim_lines(rows) == _claims_in((docs / "report.md").read_text())
+    docs = Path(__file__).resolve().parent.parent / "docs"
+    for page in ("study", "study_axes"):  # the quick grid; the named axes' full values
+        rows = from_csv((docs / page / "study.csv").read_text())
+        assert claim_lines(rows) == _claims_in((docs / page / "report.md").read_text())
 
 
 def test_study_has_the_matched_momentum_observer_and_a_differenced_encoder():
