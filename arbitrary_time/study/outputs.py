@@ -9,6 +9,7 @@ import csv
 import io
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -30,6 +31,7 @@ COLUMNS = ("cell", "variant", "controller", "setting", "status", "diverged", "en
 DPI = 130
 DEFAULT_VARIANT = "AT / backward_difference"
 RMS_RANGE = (1e-4, 10.0)  # [N m] colour range of the heat maps
+TITLE_WIDTH = 44  # characters per line of a panel's title (an axis label wraps, not overlaps)
 
 
 def write_outputs(out: Path, rows: Sequence[Mapping[str, Any]],
@@ -157,7 +159,7 @@ def _heat(ax, grid_rows: list[list[Mapping[str, Any] | None]], xlabels, ylabels,
                     fontsize=6.5, color="w" if (r["force_rms"] or 1.0) < 0.3 else "k")
     ax.set_xticks(range(len(xlabels)), xlabels, fontsize=7, rotation=30)
     ax.set_yticks(range(len(ylabels)), ylabels, fontsize=7)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(textwrap.fill(title, TITLE_WIDTH), fontsize=8)
     return im
 
 
