@@ -1,11 +1,13 @@
 """Install footprint: what each core dependency of ``pyproject.toml`` brings, measured on disk.
 
 For every requirement of ``[project] dependencies`` it follows the installed distributions'
-own requirements (no extras) and sums the sizes of the files their ``RECORD`` lists, in the
-environment this script runs in (nothing is downloaded). Printed, as a Markdown table: each
-dependency's own size, its whole closure, and what only it brings (the packages no other
-core dependency needs, i.e. what dropping it would save). ``--out FILE`` also writes the
-table with the command and the environment into a Markdown page. Usage::
+own requirements (and the extras a requirement names, as pip does: ``trimesh[easy]``) and
+sums the sizes of the files their ``RECORD`` lists, in the environment this script runs in
+(nothing is downloaded). Printed, as a Markdown table: each dependency's own size, its whole
+closure, and what only it brings (the packages no other core dependency needs, i.e. what
+dropping it would save). ``--out FILE`` also writes the table with the command and the
+environment into a Markdown page; run it in a fresh ``pip install .`` to measure the install.
+Usage::
 
     python benchmarks/bench_footprint.py [--out docs/results/footprint.md]
 """
@@ -46,19 +48,22 @@ def size_mb(dist: md.Distribution) -> float:
 
 
 def closure(names: list[str], dists: dict[str, md.Distribution]) -> set[str]:
-    """The installed distributions ``names`` need, themselves included (no extras)."""
-    seen: set[str] = set()
-    stack = [_norm(n) for n in names]
+    """The installed distributions ``names`` need, themselves included, following the extras
+    that a requirement asks for (``trimesh[easy]`` brings what ``easy`` lists; pip installs it).
+    """
+    seen: set[tuple[str, str]] = set()
+    stack = [(_norm(n), "") for n in names]
     while stack:
-        name = stack.pop()
-        if name in seen or name not in dists:
+        name, extra = stack.pop()
+        if (name, extra) in seen or name not in dists:
             continue
-        seen.add(name)
+        seen.add((name, extra))
         for text in dists[name].requires or ():
             req = Requirement(text)
-            if req.marker is None or req.marker.evaluate({"extra": ""}):
-                stack.append(_norm(req.name))
-    return seen
+            if req.marker is None or req.marker.evaluate({"extra": extra}):
+                stack.append((_norm(req.name), ""))
+                stack.extend((_norm(req.name), e) for e in req.extras)
+    return {name for name, _ in seen}
 
 
 def table() -> list[str]:
